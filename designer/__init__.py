@@ -1,0 +1,37 @@
+"""Robust controller design from identified models.
+
+Public names are loaded lazily so that ``import designer.runtime`` (the deployable
+controller) pulls in numpy only, never cvxpy, numba or python-control.
+"""
+
+from importlib import import_module
+
+__version__ = "0.1.0"
+
+#: public name -> module that defines it
+_LAZY = {
+    # LMI synthesis (designer/lmi)
+    "synthesize": "designer.lmi.synthesis",
+    "SynthesisResult": "designer.lmi.synthesis",
+    "Polytope": "designer.lmi.polytope",
+    "Region": "designer.lmi.regions",
+    # observers and control laws (designer/control)
+    "StateDisturbanceObserver": "designer.control.observers",
+    "DriftObserver": "designer.control.observers",
+    "ExtendedStateObserver": "designer.control.observers",
+    "chain_gains": "designer.control.laws",
+    # deployable controller
+    "Controller": "designer.runtime",
+}
+
+__all__ = sorted(_LAZY) + ["__version__"]
+
+
+def __getattr__(name):
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'designer' has no attribute {name!r}") from None
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value

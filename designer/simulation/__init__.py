@@ -1,0 +1,1 @@
+"""Plants, the closed-loop simulator and closed-loop metrics."""

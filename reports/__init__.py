@@ -1,0 +1,1 @@
+"""Self-contained HTML design reports rendered from the artifacts of a design run."""
