@@ -1,0 +1,210 @@
+"""Model validation: free-run simulation, k-step prediction, fit %, residual tests."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter, lfiltic
+
+from .arx import ArxModel
+
+__all__ = [
+    "simulate_arx",
+    "predict_arx",
+    "fit_percent",
+    "ResidualTest",
+    "residual_tests",
+    "ValidationResult",
+    "validate_model",
+    "RESIDUAL_LAGS",
+    "CONFIDENCE_Z99",
+]
+
+#: Number of lags of the residual auto- and cross-correlation tests (MATLAB ``resid``: 25).
+RESIDUAL_LAGS = 25
+#: Two-sided 99 % quantile of the standard normal distribution.
+CONFIDENCE_Z99 = 2.5758293035489004
+#: Default horizon of the k-step prediction fit.
+PREDICTION_STEPS = 10
+
+
+def _forced(model: ArxModel, u) -> np.ndarray:
+    """``B(q) u(k − nk) + c`` for every k (zero input before the record)."""
+    return lfilter(model.B_poly, [1.0], u) + model.offset
+
+
+def simulate_arx(model: ArxModel, u, *, y_init=None) -> np.ndarray:
+    """Free-run (simulation) output of ``model`` driven by ``u``.
+
+    Parameters
+    ----------
+    model : ArxModel
+    u : ndarray, shape (N,)
+    y_init : ndarray, optional
+        Measured outputs used as the initial conditions: the first ``na`` samples of the
+        returned array equal ``y_init[:na]`` and the simulation runs from there.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    u = np.asarray(u, dtype=float)
+    x = _forced(model, u)
+    na = model.na
+    if y_init is None or na == 0:
+        return lfilter([1.0], model.A_poly, x)
+    y_init = np.asarray(y_init, dtype=float)
+    out = np.empty_like(x)
+    out[:na] = y_init[:na]
+    zi = lfiltic([1.0], model.A_poly, y_init[:na][::-1])
+    out[na:] = lfilter([1.0], model.A_poly, x[na:], zi=zi)[0]
+    return out
+
+
+def predict_arx(model: ArxModel, u, y, *, steps: int = 1) -> np.ndarray:
+    """``steps``-ahead predictions ŷ(k | k − steps) using measured outputs up to k − steps.
+
+    The first ``na + steps − 1`` samples (no full history) are returned as measured.
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    x = _forced(model, u)
+    N, na = y.size, model.na
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    # preds[j](k) = prediction of y(k - steps + j) from data up to k - steps, j = 1..steps
+    preds: list[np.ndarray] = []
+    for j in range(1, steps + 1):
+        acc = _delay(x, steps - j)  # x(k - steps + j)
+        for i in range(1, na + 1):
+            src = j - i
+            # y(k - steps + j - i): measured when it lies at or before k - steps
+            term = _delay(y, steps - src) if src <= 0 else preds[src - 1]
+            acc = acc - model.a[i - 1] * term
+        preds.append(acc)
+    yhat = preds[-1]
+    start = na + steps - 1
+    yhat = yhat.copy()
+    yhat[:start] = y[:start]
+    return yhat
+
+
+def _delay(x: np.ndarray, shift: int) -> np.ndarray:
+    """``x(k − shift)`` with zeros before the start of the record."""
+    if shift == 0:
+        return x
+    if shift >= x.size:
+        return np.zeros_like(x)
+    return np.concatenate([np.zeros(shift), x[:-shift]])
+
+
+def fit_percent(y, yhat) -> float:
+    """Normalized fit ``100·(1 − ‖y − ŷ‖ / ‖y − ȳ‖)`` in percent (MATLAB ``compare``)."""
+    y = np.asarray(y, dtype=float)
+    den = np.linalg.norm(y - y.mean())
+    if den == 0:
+        return float("nan")
+    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / den))
+
+
+@dataclass(frozen=True)
+class ResidualTest:
+    """Whiteness and independence tests of one-step prediction residuals.
+
+    ``autocorrelation[i]`` is the normalized autocorrelation at ``lags[i]`` (lags 0…M);
+    ``cross_correlation[i]`` the normalized residual–input cross-correlation at
+    ``cross_lags[i]`` (−M…M; positive lag = input leads). ``bound`` is the 99 % band
+    ``z₀.₉₉₅ / √N``. A test passes when at most ``ceil(1 % of the lags)`` lie outside it.
+    """
+
+    lags: np.ndarray
+    autocorrelation: np.ndarray
+    cross_lags: np.ndarray
+    cross_correlation: np.ndarray
+    bound: float
+    autocorrelation_ok: bool
+    cross_correlation_ok: bool
+
+    def to_dict(self) -> dict:
+        return {
+            "lags": self.lags.tolist(),
+            "autocorrelation": self.autocorrelation.tolist(),
+            "cross_lags": self.cross_lags.tolist(),
+            "cross_correlation": self.cross_correlation.tolist(),
+            "bound": self.bound,
+            "autocorrelation_ok": self.autocorrelation_ok,
+            "cross_correlation_ok": self.cross_correlation_ok,
+        }
+
+
+def _xcorr(a, b, max_lag):
+    """Normalized sum_k a(k) b(k - lag) for lag = -max_lag..max_lag."""
+    n = a.size
+    out = np.empty(2 * max_lag + 1)
+    for i, lag in enumerate(range(-max_lag, max_lag + 1)):
+        out[i] = a[lag:] @ b[: n - lag] if lag >= 0 else a[: n + lag] @ b[-lag:]
+    return out / np.sqrt((a @ a) * (b @ b))
+
+
+def residual_tests(residuals, u, *, max_lag: int = RESIDUAL_LAGS) -> ResidualTest:
+    """Residual autocorrelation and residual–input cross-correlation tests (lags ±max_lag)."""
+    e = np.asarray(residuals, dtype=float)
+    u = np.asarray(u, dtype=float)
+    e = e - e.mean()
+    u = u - u.mean()
+    n = e.size
+    max_lag = min(max_lag, n - 2)
+    bound = CONFIDENCE_Z99 / np.sqrt(n)
+    auto = _xcorr(e, e, max_lag)[max_lag:]
+    cross = _xcorr(e, u, max_lag)
+    allowed = int(np.ceil(0.01 * max_lag))
+    auto_ok = int(np.sum(np.abs(auto[1:]) > bound)) <= allowed
+    cross_ok = int(np.sum(np.abs(cross) > bound)) <= int(np.ceil(0.01 * cross.size))
+    return ResidualTest(
+        lags=np.arange(max_lag + 1),
+        autocorrelation=auto,
+        cross_lags=np.arange(-max_lag, max_lag + 1),
+        cross_correlation=cross,
+        bound=float(bound),
+        autocorrelation_ok=bool(auto_ok),
+        cross_correlation_ok=bool(cross_ok),
+    )
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Fit and residual statistics of a model on one data set (operating point removed)."""
+
+    simulation_percent: float
+    prediction_percent: float
+    prediction_steps: int
+    residuals: ResidualTest
+    y: np.ndarray
+    y_sim: np.ndarray
+
+    def fit_dict(self) -> dict:
+        return {
+            "simulation_percent": self.simulation_percent,
+            "prediction_percent": self.prediction_percent,
+            "prediction_steps": self.prediction_steps,
+        }
+
+
+def validate_model(model: ArxModel, u, y, *, steps: int = PREDICTION_STEPS) -> ValidationResult:
+    """Simulation fit %, ``steps``-ahead prediction fit % and residual tests on (u, y)."""
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    start = max(model.na, model.nk + model.nb - 1)
+    ysim = simulate_arx(model, u, y_init=y)
+    ypred = predict_arx(model, u, y, steps=steps)
+    e1 = y - predict_arx(model, u, y, steps=1)
+    start_k = start + steps - 1
+    return ValidationResult(
+        simulation_percent=fit_percent(y[start:], ysim[start:]),
+        prediction_percent=fit_percent(y[start_k:], ypred[start_k:]),
+        prediction_steps=int(steps),
+        residuals=residual_tests(e1[start:], u[start:]),
+        y=y,
+        y_sim=ysim,
+    )
