@@ -1,0 +1,308 @@
+"""Closed-loop simulation: a compiled batch simulator for LTI plants with the deployable
+controllers, and a general (interpreted) loop for nonlinear / time-varying plants.
+
+:func:`simulate_lti_batch` runs the runtime's controller arithmetic compiled by numba
+(:mod:`designer.simulation.kernels`), one scenario per ``prange`` iteration. The plant is
+discretized exactly (ZOH) at ``dt``; the measured output at sample k is taken before u[k] is
+applied::
+
+    y[k] = C x[k] + D u[k-1] + d_out[k],   y_meas[k] = y[k] + noise[k]
+    u[k] = Controller.step(y_meas[k], r[k]),   x[k+1] = Ad x[k] + Bd (u[k] + d_in[k])
+
+``e = y − r`` in :class:`Response` is the noise-free regulated error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from designer.runtime import Controller
+from designer.simulation.plants import zoh
+from identification.errors import ConfigError, DimensionError
+
+__all__ = ["Response", "simulate_lti_batch", "discretize_plants", "simulate", "LoopResponse"]
+
+
+@dataclass(frozen=True)
+class Response:
+    """Batch closed-loop response (S scenarios, N samples at dt, stored every ``decimate``).
+
+    Attributes
+    ----------
+    t : ndarray (N',)
+        Sample times, s (N' = ceil(N / decimate)).
+    y : ndarray (S, N')
+        Plant output incl. output disturbance, without noise (deg for the platform).
+    y_meas : ndarray (S, N')
+        What the controller saw (``y`` + noise).
+    u : ndarray (S, N')
+        Applied (saturated) input, V.
+    e : ndarray (S, N')
+        ``y − r``.
+    stats : dict of ndarray (S,)
+        Full-rate accumulators, independent of ``decimate``: ``iae``, ``ise``, ``max_abs_e``,
+        ``tv`` (Σ|Δu|), ``energy`` (∫u² dt), ``max_abs_u``, ``sat_fraction``.
+    kind : str
+    dt : float
+    decimate : int
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    y_meas: np.ndarray
+    u: np.ndarray
+    e: np.ndarray
+    stats: dict
+    kind: str
+    dt: float
+    decimate: int
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """True where the error is non-finite or the scenario's max |e| exceeds 1e6."""
+        m = self.stats["max_abs_e"]
+        return ~np.isfinite(m) | (m > 1e6)
+
+
+def _plant_arrays(plants):
+    if isinstance(plants, (tuple, list)) and len(plants) == 4 and not isinstance(
+        plants[0], control.StateSpace
+    ):
+        A, B, C, D = (np.asarray(p, dtype=float) for p in plants)
+        if A.ndim == 2:
+            A, B, C, D = A[None], B[None], C[None], D[None]
+        S, n = A.shape[0], A.shape[1]
+        return (A, B.reshape(S, n, 1), C.reshape(S, 1, n), D.reshape(S, 1, 1))
+    if isinstance(plants, control.StateSpace):
+        plants = [plants]
+    mats = []
+    for i, p in enumerate(plants):
+        if not isinstance(p, control.StateSpace):
+            raise ConfigError(f"plants[{i}]: expected control.StateSpace, got {type(p).__name__}")
+        if p.ninputs != 1 or p.noutputs != 1:
+            raise DimensionError(f"plants[{i}]: expected SISO, got {p.noutputs}x{p.ninputs}")
+        mats.append((np.asarray(p.A), np.asarray(p.B), np.asarray(p.C), np.asarray(p.D)))
+    n = mats[0][0].shape[0]
+    if any(m[0].shape != (n, n) for m in mats):
+        raise DimensionError("plants: every plant must have the same order for a batch")
+    return tuple(np.stack([m[i] for m in mats]).astype(float) for i in range(4))
+
+
+def discretize_plants(plants, dt):
+    """ZOH-discretize a batch: returns ``Ad (S,n,n), Bd (S,n), C (S,n), D (S,)``."""
+    A, B, C, D = _plant_arrays(plants)
+    S, n = A.shape[0], A.shape[1]
+    Ad = np.empty((S, n, n))
+    Bd = np.empty((S, n))
+    for s in range(S):
+        a, b = zoh(A[s], B[s], dt)
+        Ad[s], Bd[s] = a, b[:, 0]
+    return Ad, Bd, np.ascontiguousarray(C.reshape(S, n)), np.ascontiguousarray(D.reshape(S))
+
+
+def _rows(x, S, N, name):
+    if x is None:
+        return np.zeros((1, N))
+    a = np.asarray(x, dtype=float)
+    if a.ndim == 0:
+        return np.full((1, N), float(a))
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.shape[1] != N or a.shape[0] not in (1, S):
+        raise DimensionError(f"{name}: expected shape ({S}, {N}) or ({N},), got {a.shape}")
+    return np.ascontiguousarray(a)
+
+
+def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
+                       t_final: float, output_disturbance=None, input_disturbance=None,
+                       reference=None, noise_std: float = 0.0, noise=None, seed: int = 0,
+                       substeps: int | None = None, x0=None, decimate: int = 1) -> Response:
+    """Simulate S LTI plants in closed loop with the deployable controller (compiled).
+
+    Parameters
+    ----------
+    plants : list of control.StateSpace, or tuple (A (S,n,n), B (S,n,1), C (S,1,n), D (S,1,1))
+        Continuous SISO plants (u in V, y in the model's unit).
+    gains_doc : dict
+        A gains document (see :mod:`designer.runtime`), or a :class:`Controller`.
+    kind : {"lmi", "rfl"}
+    dt : float, optional
+        Controller period, s; must equal ``gains_doc["dt"]`` (default: that value).
+    t_final : float
+        Duration, s; ``N = round(t_final / dt)`` samples.
+    output_disturbance, input_disturbance, reference : array (S, N) or (N,) or scalar
+        Sampled at dt; the output disturbance adds to the measured output.
+    noise_std : float
+        Std of white sensor noise (numba's generator seeded with ``seed + s`` per scenario).
+    noise : array (S, N) or (N,), optional
+        Explicit sensor noise (overrides ``noise_std``).
+    substeps : int, optional
+        Override of the RFL observer's sub-steps per sample.
+    x0 : array (S, n) or (n,), optional
+        Initial plant states.
+    decimate : int
+        Store every ``decimate``-th sample (statistics are full rate).
+
+    Returns
+    -------
+    Response
+    """
+    from designer.simulation import kernels
+
+    if kind not in ("lmi", "rfl"):
+        raise ConfigError(f"simulate_lti_batch: kind expected 'lmi' or 'rfl', got {kind!r}")
+    if isinstance(gains_doc, Controller):
+        ctrl = gains_doc
+        if ctrl.kind != kind:
+            raise ConfigError(f"simulate_lti_batch: controller is {ctrl.kind!r}, kind={kind!r}")
+    else:
+        doc = gains_doc
+        if substeps is not None and kind == "rfl":
+            doc = {**gains_doc, "rfl": {**gains_doc["rfl"], "observer": {
+                **gains_doc["rfl"]["observer"], "substeps": int(substeps)}}}
+        ctrl = Controller.from_dict(doc, kind=kind)
+    if dt is None:
+        dt = ctrl.dt
+    if not math.isclose(dt, ctrl.dt, rel_tol=1e-12):
+        raise ConfigError(f"simulate_lti_batch: dt={dt} differs from the gains' dt={ctrl.dt}")
+    Ad, Bd, C, D = discretize_plants(plants, dt)
+    S, n = Ad.shape[0], Ad.shape[1]
+    N = int(round(t_final / dt))
+    if N < 1:
+        raise ConfigError(f"simulate_lti_batch: t_final={t_final} shorter than dt={dt}")
+    dout = np.broadcast_to(_rows(output_disturbance, S, N, "output_disturbance"), (S, N))
+    din = np.broadcast_to(_rows(input_disturbance, S, N, "input_disturbance"), (S, N))
+    ref = np.broadcast_to(_rows(reference, S, N, "reference"), (S, N))
+    nz = (np.zeros((0, N)) if noise is None
+          else np.broadcast_to(_rows(noise, S, N, "noise"), (S, N)))
+    X0 = np.zeros((S, n)) if x0 is None else np.ascontiguousarray(
+        np.broadcast_to(np.asarray(x0, dtype=float), (S, n)))
+    decimate = max(1, int(decimate))
+    Nd = (N + decimate - 1) // decimate
+    Y, YM, U, E = (np.empty((S, Nd)) for _ in range(4))
+    stats = np.empty((S, kernels.N_STATS))
+    p = ctrl.params
+    z0 = ctrl.state * 0.0
+    if kind == "rfl":
+        kernels.rfl_batch(Ad, Bd, C, D, X0, dout, din, ref, nz, float(noise_std), int(seed),
+                          float(dt), decimate, p["T"], p["c"], p["g"], p["h"], p["substeps"],
+                          p["r"], p["k"], p["inv_b0"], ctrl.u_min, ctrl.u_max, z0,
+                          Y, YM, U, E, stats)
+    else:
+        kernels.lmi_batch(Ad, Bd, C, D, X0, dout, din, ref, nz, float(noise_std), int(seed),
+                          float(dt), decimate, p["Phi"], p["Gamma"], p["K"], ctrl.u_min,
+                          ctrl.u_max, z0, Y, YM, U, E, stats)
+    t = np.arange(Nd) * dt * decimate
+    return Response(t=t, y=Y, y_meas=YM, u=U, e=E,
+                    stats={name: stats[:, i].copy() for i, name in enumerate(kernels.STAT_NAMES)},
+                    kind=kind, dt=float(dt), decimate=decimate)
+
+
+@dataclass(frozen=True)
+class LoopResponse:
+    """Response of :func:`simulate` (one scenario).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+    y : ndarray (N, p)
+        Plant outputs (noise-free, incl. output disturbance).
+    y_meas : ndarray (N, p)
+    r : ndarray (N, p)
+    u : ndarray (N,)
+        Applied input (after saturation), V.
+    e : ndarray (N,)
+        ``y[:, 0] − r[:, 0]``.
+    x : ndarray (N, n)
+        Plant state at each sample.
+    log : dict of ndarray
+        Whatever ``log`` returned per sample (observer estimates, true drift, …).
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    y_meas: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    e: np.ndarray
+    x: np.ndarray
+    log: dict
+
+
+def simulate(plant, controller, *, dt: float, t_final: float, reference=None,
+             output_disturbance=None, input_disturbance=None, noise_std: float = 0.0,
+             seed: int = 0, u_min: float = -math.inf, u_max: float = math.inf,
+             log=None) -> LoopResponse:
+    """Interpreted closed loop for any plant with the interface of
+    :mod:`designer.simulation.plants` and any controller with ``step(y, r) -> u``.
+
+    Parameters
+    ----------
+    reference : callable t -> array (p,) or array (N, p) / (N,), optional
+        Reference per measured output (default zeros). A controller that takes one
+        measurement receives ``y[0]`` and ``r[0]``; one that takes a vector (e.g.
+        :class:`~designer.control.laws.SmoothTwistingController`) receives the vectors.
+    output_disturbance, input_disturbance : array (N,) or callable t -> float, optional
+    noise_std : float
+        White noise on every measured output (``numpy.random.default_rng(seed)``).
+    u_min, u_max : float
+        Actuator limit applied by the simulator (in addition to the controller's own).
+    log : callable (t, plant, controller, u) -> dict of float, optional
+        Called after each controller step.
+    """
+    N = int(round(t_final / dt))
+    t = np.arange(N) * dt
+    rng = np.random.default_rng(seed)
+
+    def _series(x, name):
+        if x is None:
+            return np.zeros(N)
+        if callable(x):
+            return np.array([x(tk) for tk in t], dtype=float)
+        a = np.asarray(x, dtype=float).reshape(-1)
+        if a.size != N:
+            raise DimensionError(f"{name}: expected {N} samples, got {a.size}")
+        return a
+
+    dout = _series(output_disturbance, "output_disturbance")
+    din = _series(input_disturbance, "input_disturbance")
+    plant.reset()
+    controller.reset()
+    p = np.atleast_1d(plant.output(0.0, 0.0)).size
+    if reference is None:
+        R = np.zeros((N, p))
+    elif callable(reference):
+        R = np.array([np.broadcast_to(np.atleast_1d(reference(tk)), (p,)) for tk in t], float)
+    else:
+        R = np.asarray(reference, dtype=float).reshape(N, -1)
+        if R.shape[1] != p:
+            R = np.hstack([R, np.zeros((N, p - R.shape[1]))])
+    vector_ctrl = bool(getattr(controller, "vector_measurement", False))
+    Y = np.empty((N, p))
+    YM = np.empty((N, p))
+    U = np.empty(N)
+    X = np.empty((N, plant.x.size))
+    logs = {}
+    u_prev = 0.0
+    for k in range(N):
+        y = np.atleast_1d(plant.output(u_prev, t[k])).astype(float)
+        y = y.copy()
+        y[0] += dout[k]
+        ym = y + (noise_std * rng.standard_normal(p) if noise_std > 0 else 0.0)
+        X[k] = plant.x
+        if vector_ctrl:
+            u = controller.step(ym, R[k])
+        else:
+            u = controller.step(ym[0], R[k, 0])
+        u = min(max(float(u), u_min), u_max)
+        Y[k], YM[k], U[k] = y, ym, u
+        if log is not None:
+            for key, val in log(t[k], plant, controller, u).items():
+                logs.setdefault(key, np.empty(N))[k] = val
+        plant.advance(u + din[k], dt, t[k])
+        u_prev = u
+    return LoopResponse(t=t, y=Y, y_meas=YM, r=R, u=U, e=Y[:, 0] - R[:, 0], x=X, log=logs)
