@@ -52,13 +52,14 @@ def simulate_arx(model: ArxModel, u, *, y_init=None) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     x = _forced(model, u)
     na = model.na
-    if y_init is None or na == 0:
-        return lfilter([1.0], model.A_poly, x)
-    y_init = np.asarray(y_init, dtype=float)
-    out = np.empty_like(x)
-    out[:na] = y_init[:na]
-    zi = lfiltic([1.0], model.A_poly, y_init[:na][::-1])
-    out[na:] = lfilter([1.0], model.A_poly, x[na:], zi=zi)[0]
+    with np.errstate(over="ignore", invalid="ignore"):  # unstable candidates may diverge
+        if y_init is None or na == 0:
+            return lfilter([1.0], model.A_poly, x)
+        y_init = np.asarray(y_init, dtype=float)
+        out = np.empty_like(x)
+        out[:na] = y_init[:na]
+        zi = lfiltic([1.0], model.A_poly, y_init[:na][::-1])
+        out[na:] = lfilter([1.0], model.A_poly, x[na:], zi=zi)[0]
     return out
 
 
@@ -70,7 +71,7 @@ def predict_arx(model: ArxModel, u, y, *, steps: int = 1) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     x = _forced(model, u)
-    N, na = y.size, model.na
+    na = model.na
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     # preds[j](k) = prediction of y(k - steps + j) from data up to k - steps, j = 1..steps
@@ -105,7 +106,11 @@ def fit_percent(y, yhat) -> float:
     den = np.linalg.norm(y - y.mean())
     if den == 0:
         return float("nan")
-    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / den))
+    with np.errstate(over="ignore", invalid="ignore"):
+        err = np.linalg.norm(y - yhat)
+    if not np.isfinite(err):  # a diverging (unstable) simulation
+        return float("-inf")
+    return float(100.0 * (1.0 - err / den))
 
 
 @dataclass(frozen=True)
@@ -115,7 +120,8 @@ class ResidualTest:
     ``autocorrelation[i]`` is the normalized autocorrelation at ``lags[i]`` (lags 0…M);
     ``cross_correlation[i]`` the normalized residual–input cross-correlation at
     ``cross_lags[i]`` (−M…M; positive lag = input leads). ``bound`` is the 99 % band
-    ``z₀.₉₉₅ / √N``. A test passes when at most ``ceil(1 % of the lags)`` lie outside it.
+    ``z₀.₉₉₅ / √N``. A test passes when at most ``ceil(1 % of the lags)`` lie outside it and
+    none lies beyond 1.5× the band.
     """
 
     lags: np.ndarray
@@ -147,6 +153,16 @@ def _xcorr(a, b, max_lag):
     return out / np.sqrt((a @ a) * (b @ b))
 
 
+def _within_band(r: np.ndarray, bound: float) -> bool:
+    """At most ceil(1 %) of the lags outside the 99 % band, none beyond 1.5× the band.
+
+    A single chance exceedance is expected among ~50 lags at 99 %; a lag far outside
+    (|r| > 1.5·bound, probability about 1e-4 per lag for white residuals) is not chance.
+    """
+    outside = np.abs(r) > bound
+    return bool(outside.sum() <= np.ceil(0.01 * r.size) and np.all(np.abs(r) <= 1.5 * bound))
+
+
 def residual_tests(residuals, u, *, max_lag: int = RESIDUAL_LAGS) -> ResidualTest:
     """Residual autocorrelation and residual–input cross-correlation tests (lags ±max_lag)."""
     e = np.asarray(residuals, dtype=float)
@@ -158,9 +174,8 @@ def residual_tests(residuals, u, *, max_lag: int = RESIDUAL_LAGS) -> ResidualTes
     bound = CONFIDENCE_Z99 / np.sqrt(n)
     auto = _xcorr(e, e, max_lag)[max_lag:]
     cross = _xcorr(e, u, max_lag)
-    allowed = int(np.ceil(0.01 * max_lag))
-    auto_ok = int(np.sum(np.abs(auto[1:]) > bound)) <= allowed
-    cross_ok = int(np.sum(np.abs(cross) > bound)) <= int(np.ceil(0.01 * cross.size))
+    auto_ok = _within_band(auto[1:], bound)
+    cross_ok = _within_band(cross, bound)
     return ResidualTest(
         lags=np.arange(max_lag + 1),
         autocorrelation=auto,
