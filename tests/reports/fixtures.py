@@ -1,0 +1,279 @@
+"""Artifact fixtures for the report tests, built in the formats of the artifact contract.
+
+The models are the thesis's Table C.1 ARX models (dt = 0.05 s, nk = 0) taken to continuous
+time with ``identification.continuous`` (their damping ratios 0.961 / 0.686 / 0.0714 are the
+independent reference checked in the tests). The LMI, observer and validation parts are
+plausible numbers computed here with numpy / python-control (a pole-placement K on the
+common companion basis, closed-loop poles of each vertex and of random interior points,
+analytic disturbance responses): they exercise the report, they are not a design.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from functools import cache
+from pathlib import Path
+
+import control
+import numpy as np
+from scipy.signal import lfilter
+
+from designer.artifacts import to_jsonable
+from identification.continuous import (
+    analyze,
+    arx_to_discrete_tf,
+    controllable_canonical,
+    tustin_d2c,
+)
+
+DT = 0.05
+#: thesis Table C.1 (dt = 0.05 s, nk = 0): (name, a, b, damping of the dominant pair)
+TABLE_C1 = (
+    ("no payload", [-1.6432, 0.7629, -0.1197], [-0.0152, 0.0], 0.961),
+    ("symmetric", [-1.4203, 0.6370, -0.2166], [-0.0246, 0.0], 0.686),
+    ("asymmetric", [-1.6364, 1.5107, -0.8741], [0.0, -0.0176], 0.0714),
+)
+REGION = {"alpha": 0.5, "disk_radius": 40.0, "disk_center": 0.0, "min_damping": 0.3}
+OBSERVER_REGION = {"alpha": 2.0, "disk_radius": 80.0, "disk_center": 0.0, "min_damping": 0.5}
+N_INTERIOR = 4
+N_RANDOM = 25
+
+
+def _complex_list(z) -> list:
+    return [[float(np.real(v)), float(np.imag(v))] for v in np.atleast_1d(z)]
+
+
+def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
+    sys_d = arx_to_discrete_tf(a, b, 0, DT)
+    sys_c = tustin_d2c(sys_d)
+    an = analyze(sys_c)
+    cc = controllable_canonical(sys_c)
+    n = 1200
+    t = np.arange(n) * DT
+    u = 2.0 * np.sin(2 * np.pi * (0.05 + 0.9 * t / t[-1]) * t)  # chirp 0.05 -> ~1 Hz, volts
+    num = np.r_[b]
+    den = np.r_[1.0, a]
+    y_sim = lfilter(num, den, u)
+    e = rng.normal(0.0, 0.02, n)
+    y = y_sim + lfilter([1.0], den, e)
+    lags = np.arange(0, 26)
+    resid = rng.normal(size=n)
+    ac = np.array([np.dot(resid[: n - k], resid[k:]) for k in lags]) / np.dot(resid, resid)
+    xc = np.array([np.dot(u[: n - k], resid[k:]) for k in lags]) / (
+        np.linalg.norm(u) * np.linalg.norm(resid))
+    w = np.logspace(-1, np.log10(np.pi / DT), 120)
+    resp = control.frequency_response(sys_c, w)
+    mag = np.abs(np.squeeze(resp.complex))
+    phase = np.degrees(np.unwrap(np.angle(np.squeeze(resp.complex))))
+    cands = []
+    for na in range(1, 5):
+        for nb in range(1, 3):
+            cands.append({"na": na, "nb": nb, "nk": 0, "aic": float(-4000 + 300 / na + 20 * nb),
+                          "bic": float(-3980 + 300 / na + 25 * nb),
+                          "fit_percent": float(60 + 8 * min(na, 3))})
+    cands.sort(key=lambda c: c["aic"])
+    val_t = t[:600]
+    return {
+        "name": name,
+        "dt": DT,
+        "source": {"path": f"data/platform/{name.replace(' ', '_')}.csv",
+                   "sha256": f"{i:02d}" + "ab" * 31, "samples": n, "duration_s": n * DT},
+        "operating_point": {"method": "mean", "u0": 0.01 * i, "y0": -0.2 * i},
+        "arx": {"na": 3, "nb": 2, "nk": 0, "a": list(a), "b": list(b),
+                "a_std": [0.004, 0.006, 0.003], "b_std": [0.0004, 0.0],
+                "noise_variance": 4e-4},
+        "order_selection": {"criterion": "aic", "candidates": cands,
+                            "selected": {"na": 3, "nb": 2, "nk": 0}},
+        "fit": {"simulation_percent": 88.5 - 4 * i, "prediction_percent": 97.0 - i,
+                "prediction_steps": 5},
+        "residuals": {"lags": lags.tolist(), "autocorrelation": ac.tolist(),
+                      "cross_correlation": xc.tolist(), "bound": 2.576 / np.sqrt(n),
+                      "autocorrelation_ok": True, "cross_correlation_ok": i != 2},
+        "validation": {
+            "source": {"path": f"data/platform/{name.replace(' ', '_')}_val.csv",
+                       "sha256": "cd" * 32, "samples": 600, "duration_s": 30.0},
+            "fit": {"simulation_percent": 84.0 - 3 * i, "prediction_percent": 95.0,
+                    "prediction_steps": 5},
+            "residuals": {"lags": lags.tolist(), "autocorrelation": ac.tolist(),
+                          "cross_correlation": xc.tolist(), "bound": 2.576 / np.sqrt(600),
+                          "autocorrelation_ok": True, "cross_correlation_ok": True},
+            "trace": {"t": val_t.tolist(), "u": u[:600].tolist(), "y": y[:600].tolist(),
+                      "y_sim": y_sim[:600].tolist()},
+        },
+        "trace": {"t": t.tolist(), "u": u.tolist(), "y": y.tolist(), "y_sim": y_sim.tolist()},
+        "continuous": {"A": cc.A.tolist(), "B": cc.B.tolist(), "C": cc.C.tolist(),
+                       "D": cc.D.tolist(), "poles": _complex_list(an.poles),
+                       "zeros": _complex_list(an.zeros), "damping": an.damping.tolist(),
+                       "natural_frequencies": an.natural_frequencies.tolist(),
+                       "dc_gain": an.dc_gain, "stable": an.stable,
+                       "minimum_phase": an.minimum_phase, "integrator": an.integrator},
+        "bode": {"w": w.tolist(), "mag_db": (20 * np.log10(mag)).tolist(),
+                 "phase_deg": phase.tolist()},
+        "warnings": ["asymmetric payload: lightly damped pair (zeta < 0.1)"] if i == 2 else [],
+    }
+
+
+def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
+    As = [np.array(m["continuous"]["A"]) for m in models]
+    Bs = [np.array(m["continuous"]["B"]) for m in models]
+    Cs = [np.array(m["continuous"]["C"]) for m in models]
+    K = control.place(As[0], Bs[0], [-3.0, -4.0 + 3.0j, -4.0 - 3.0j])
+    L = control.place(As[0].T, Cs[0].T, [-8.0, -9.0, -10.0]).T
+    verts = []
+    for m, A, B, C in zip(models, As, Bs, Cs, strict=True):
+        cl = control.ss(A - B @ K, B, C, 0)
+        p = np.linalg.eigvals(A - B @ K)
+        wn = np.abs(p)
+        zeta = -p.real / wn
+        in_reg = bool(np.all(p.real <= -REGION["alpha"]) and np.all(wn <= REGION["disk_radius"])
+                      and np.all(zeta >= REGION["min_damping"]))
+        w = np.logspace(-2, 3, 400)
+        hinf = float(np.max(np.abs(np.squeeze(control.frequency_response(cl, w).complex))))
+        verts.append({"label": m["name"], "hinf": hinf, "h2": 0.5 * hinf, "poles":
+                      _complex_list(p), "in_region": in_reg})
+    rand_poles = []
+    for _ in range(N_RANDOM):
+        wts = rng.dirichlet(np.ones(len(As)))
+        A = sum(wk * Ak for wk, Ak in zip(wts, As, strict=True))
+        B = sum(wk * Bk for wk, Bk in zip(wts, Bs, strict=True))
+        rand_poles.append(_complex_list(np.linalg.eigvals(A - B @ K)))
+    hinf_bound = 1.1 * max(v["hinf"] for v in verts)
+    return {
+        "schema_version": 1,
+        "status": "certified" if all(v["in_region"] for v in verts) else "uncertified",
+        "K": K.tolist(),
+        "bounds": {"hinf": hinf_bound, "h2": 0.6 * hinf_bound},
+        "vertices": verts,
+        "solver": {"name": "CLARABEL", "status": "optimal", "solve_time_s": 0.042},
+        "region": dict(REGION),
+        "certification": {
+            "checks": [{"name": "closed-loop poles in region", "ok": True, "detail": "3/3"},
+                       {"name": "H-infinity norms <= bound", "ok": True, "detail": ""}],
+            "random_points": {"count": N_RANDOM, "all_in_region": True, "poles": rand_poles}},
+        "observer": {"L": L.tolist(), "status": "certified",
+                     "poles": [_complex_list(np.linalg.eigvals(A - L @ C))
+                               for A, C in zip(As, Cs, strict=True)],
+                     "region": dict(OBSERVER_REGION)},
+        "diagnostics": {"iterations": 17, "scaling": [1.0, 0.1, 0.01]},
+        "warnings": [],
+    }
+
+
+def _validation(models: list[dict], rng: np.random.Generator) -> dict:
+    dt, dur = 0.01, 20.0
+    t = np.arange(int(dur / dt)) * dt
+    plants = [{"label": m["name"], "kind": "vertex", "weights": np.eye(3)[i].tolist()}
+              for i, m in enumerate(models)]
+    for j in range(N_INTERIOR):
+        plants.append({"label": f"interior {j + 1}", "kind": "interior",
+                       "weights": rng.dirichlet(np.ones(3)).tolist()})
+    scenarios = [
+        {"name": "step", "kind": "step", "amplitude_deg": 5.0, "frequency_hz": None,
+         "noise_std": 0.05},
+        {"name": "sine", "kind": "sine", "amplitude_deg": 5.0, "frequency_hz": 0.055,
+         "noise_std": 0.05},
+    ]
+    controllers = [{"name": "LMI", "description": "LMI state feedback + observer"},
+                   {"name": "RFL", "description": "robust FL + HOSM observer (r = 3)"}]
+    tau = {"LMI": 0.35, "RFL": 0.25}
+    metrics, traces = [], []
+    for s in scenarios:
+        for c in controllers:
+            for p in plants:
+                k = 1.0 + 0.3 * rng.random()
+                if s["kind"] == "step":
+                    d = np.where(t >= 1.0, s["amplitude_deg"], 0.0)
+                    e = np.where(t >= 1.0, s["amplitude_deg"] * np.exp(-(t - 1.0) / (
+                        tau[c["name"]] * k)), 0.0)
+                else:
+                    d = s["amplitude_deg"] * np.sin(2 * np.pi * 0.055 * t)
+                    e = 0.02 * k * tau[c["name"]] * 2 * np.pi * 0.055 * s["amplitude_deg"] * \
+                        np.cos(2 * np.pi * 0.055 * t) * 20
+                y = e + rng.normal(0.0, s["noise_std"], t.size)
+                u = np.clip(-0.8 * d + 0.5 * e, -10, 10)
+                metrics.append({
+                    "controller": c["name"], "scenario": s["name"], "plant": p["label"],
+                    "rejection_time_s": float(4.6 * tau[c["name"]] * k),
+                    "overshoot_percent": float(2.0 * rng.random()),
+                    "error_amplitude": float(np.max(np.abs(e[t > 5]))),
+                    "rms_error": float(np.sqrt(np.mean(e ** 2))),
+                    "max_error": float(np.max(np.abs(e))),
+                    "iae": float(np.sum(np.abs(e)) * dt),
+                    "control_tv": float(np.sum(np.abs(np.diff(u)))),
+                    "control_energy": float(np.sum(u ** 2) * dt),
+                    "diverged": False})
+                traces.append({"controller": c["name"], "scenario": s["name"],
+                               "plant": p["label"], "t": t.tolist(), "y": y.tolist(),
+                               "u": u.tolist(), "d": d.tolist()})
+    summary = []
+    for s in scenarios:
+        for c in controllers:
+            rows = [m for m in metrics if m["controller"] == c["name"]
+                    and m["scenario"] == s["name"]]
+            entry = {"controller": c["name"], "scenario": s["name"], "diverged_count": 0}
+            for f in ("rejection_time_s", "error_amplitude", "control_tv"):
+                v = np.array([r[f] for r in rows])
+                entry[f] = {"median": float(np.median(v)), "worst": float(np.max(v))}
+            summary.append(entry)
+    return {
+        "schema_version": 1, "dt": dt, "duration_s": dur, "scenarios": scenarios,
+        "plants": plants, "controllers": controllers, "metrics": metrics, "summary": summary,
+        "traces": traces,
+        "assumptions": [
+            {"check": "minimum phase", "model": m["name"], "ok": m["continuous"]["minimum_phase"],
+             "detail": "zeros in the open left half-plane"} for m in models
+        ] + [{"check": "relative degree 3", "model": "all", "ok": True, "detail": ""},
+             {"check": "observer L >= |f'|", "model": "all", "ok": False,
+              "detail": "L = 50 < estimated 72"}],
+        "warnings": ["RFL: observer gain L below the estimated drift-derivative bound"],
+    }
+
+
+def _gains(models: list[dict], syn: dict) -> dict:
+    return {
+        "schema_version": 1, "dt": 0.01, "actuator": {"u_min": -10.0, "u_max": 10.0},
+        "plant_basis": {"description": "controllable canonical form (B = e_n), states "
+                                       "[y, y', y''] scaled", "order": 3},
+        "lmi": {"certified": syn["status"] == "certified", "K": syn["K"], "bounds": syn["bounds"],
+                "observer": {"L": syn["observer"]["L"]}},
+        "rfl": {"relative_degree": 3, "b0": -35.2, "k": [960.0, 296.0, 30.0],
+                "poles": _complex_list([-8.0, -10.0, -12.0]),
+                "chain_fit": [{"r": 1, "b0": -1.2, "fit_percent": 40.1},
+                              {"r": 2, "b0": -8.7, "fit_percent": 71.3},
+                              {"r": 3, "b0": -35.2, "fit_percent": 90.4}],
+                "observer": {"order": 4, "lambda": [10.0, 20.0, 40.0, 10.0], "L": 50.0,
+                             "discretization": "explicit Euler at dt"}},
+        "provenance": {"tool_version": "0.1.0", "created": "2026-12-14T05:00:00Z",
+                       "config": {"controller": {"dt": 0.01}, "lmi": {"region": REGION}},
+                       "recordings": [{"path": m["source"]["path"], "sha256": m["source"]["sha256"]}
+                                      for m in models]},
+    }
+
+
+@cache
+def _build(seed: int) -> str:
+    rng = np.random.default_rng(seed)
+    models = [_model(i, name, a, b, rng) for i, (name, a, b, _) in enumerate(TABLE_C1)]
+    syn = _synthesis(models, rng)
+    val = _validation(models, rng)
+    gains = _gains(models, syn)
+    art = {"models": {"schema_version": 1, "tool": {"name": "designer", "version": "0.1.0"},
+                      "models": models},
+           "synthesis": syn, "gains": gains, "validation": val}
+    return json.dumps(to_jsonable(art), allow_nan=False)
+
+
+def full_artifacts(seed: int = 0) -> dict:
+    """All four artifacts (a fresh deep copy each call): kind -> JSON dict."""
+    return copy.deepcopy(json.loads(_build(seed)))
+
+
+def write_run(run_dir: Path, artifacts: dict) -> Path:
+    """Write ``artifacts`` (kind -> dict or None) as ``<kind>.json`` files into ``run_dir``."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for kind, doc in artifacts.items():
+        if doc is not None:
+            (run_dir / f"{kind}.json").write_text(json.dumps(doc, allow_nan=False),
+                                                  encoding="utf-8")
+    return run_dir
