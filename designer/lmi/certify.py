@@ -184,8 +184,7 @@ def certify_gain_poles(pairs, K, region, *, random_pairs=None, name="poles") -> 
             Check(
                 f"random_{name}_in_region",
                 rall,
-                f"{len(rp)} random convex combinations, smallest margin "
-                f"{float(np.min(margins)):.4g} rad/s",
+                f"{len(rp)} random convex combinations, smallest margin {float(np.min(margins)):.4g} rad/s",
             )
         )
     return poles, inside, checks, rpoles, rall
@@ -240,8 +239,7 @@ def certify_state_feedback(
             Check(
                 "hinf_bound",
                 bool(worst <= hinf_bound * (1 + BOUND_RTOL)),
-                f"largest vertex H-inf norm {worst:.6g} (Hamiltonian bisection) "
-                f"vs bound {hinf_bound:.6g}",
+                f"largest vertex H-inf norm {worst:.6g} (Hamiltonian bisection) vs bound {hinf_bound:.6g}",
             )
         )
     if h2_bound is not None:
@@ -255,9 +253,5 @@ def certify_state_feedback(
         )
     if lmi_residual is not None:
         ok, what = lmi_residual
-        checks.append(
-            Check("lmi_certificate", bool(ok), f"LMIs re-evaluated in numpy at (X, K): {what}")
-        )
-    return Certification(
-        tuple(checks), poles, inside, tuple(hinf_vals), tuple(h2_vals), count, rall, rpoles
-    )
+        checks.append(Check("lmi_certificate", bool(ok), f"LMIs re-evaluated in numpy at (X, K): {what}"))
+    return Certification(tuple(checks), poles, inside, tuple(hinf_vals), tuple(h2_vals), count, rall, rpoles)

@@ -49,14 +49,10 @@ def _matrix(value, where: str) -> np.ndarray:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [[value]]
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) == 0:
-        raise ConfigError(
-            f"{where}: expected a matrix (non-empty list of rows), got {type(value).__name__}"
-        )
+        raise ConfigError(f"{where}: expected a matrix (non-empty list of rows), got {type(value).__name__}")
     rows = list(value)
     if not all(isinstance(r, (list, tuple, np.ndarray)) for r in rows):
-        raise ConfigError(
-            f"{where}: expected a list of rows (list of lists of numbers), got a flat list"
-        )
+        raise ConfigError(f"{where}: expected a list of rows (list of lists of numbers), got a flat list")
     widths = {len(r) for r in rows}
     if len(widths) != 1:
         raise ConfigError(f"{where}: rows have different lengths {sorted(widths)}")
@@ -71,14 +67,10 @@ def _matrix(value, where: str) -> np.ndarray:
                     "infinity",
                     "-infinity",
                 ):
-                    raise ConfigError(
-                        f"{where}[{i}][{j}]: non-finite entry {x!r}; expected a finite number"
-                    )
+                    raise ConfigError(f"{where}[{i}][{j}]: non-finite entry {x!r}; expected a finite number")
                 raise ConfigError(f"{where}[{i}][{j}]: expected a number, got {x!r}")
             if not math.isfinite(float(x)):
-                raise ConfigError(
-                    f"{where}[{i}][{j}]: non-finite entry {x!r}; expected a finite number"
-                )
+                raise ConfigError(f"{where}[{i}][{j}]: non-finite entry {x!r}; expected a finite number")
             out[i, j] = float(x)
     return out
 
@@ -86,8 +78,7 @@ def _matrix(value, where: str) -> np.ndarray:
 def _shape_check(M: np.ndarray, expected: tuple, where: str):
     if M.shape != expected:
         raise ConfigError(
-            f"{where}: wrong shape, expected {expected[0]}x{expected[1]}, "
-            f"got {M.shape[0]}x{M.shape[1]}"
+            f"{where}: wrong shape, expected {expected[0]}x{expected[1]}, got {M.shape[0]}x{M.shape[1]}"
         )
 
 
@@ -95,9 +86,7 @@ def _number(v, where, *, lo=None, positive=False, allow_null=True):
     if v is None and allow_null:
         return None
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ConfigError(
-            f"{where}: expected a number{' or null' if allow_null else ''}, got {v!r}"
-        )
+        raise ConfigError(f"{where}: expected a number{' or null' if allow_null else ''}, got {v!r}")
     v = float(v)
     if not math.isfinite(v):
         raise ConfigError(f"{where}: expected a finite number, got {v!r}")
@@ -116,9 +105,7 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
     given (validated). Raises :class:`ConfigError` naming ``source`` and the field.
     """
     if not isinstance(spec, dict):
-        raise ConfigError(
-            f"{source}: expected a JSON object at the top level, got {type(spec).__name__}"
-        )
+        raise ConfigError(f"{source}: expected a JSON object at the top level, got {type(spec).__name__}")
     unknown = sorted(set(spec) - _TOP_KEYS)
     if unknown:
         raise ConfigError(
@@ -128,17 +115,14 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
         raise ConfigError(f"{source}: missing key 'vertices' (list of plant vertices)")
     verts = spec["vertices"]
     if not isinstance(verts, (list, tuple)) or len(verts) == 0:
-        raise ConfigError(
-            f"{source}: field 'vertices': expected a non-empty list of vertex objects"
-        )
+        raise ConfigError(f"{source}: field 'vertices': expected a non-empty list of vertex objects")
     labels = spec.get("labels")
     if labels is not None:
         if not isinstance(labels, (list, tuple)) or not all(isinstance(s, str) for s in labels):
             raise ConfigError(f"{source}: field 'labels': expected a list of strings")
         if len(labels) != len(verts):
             raise ConfigError(
-                f"{source}: field 'labels': expected {len(verts)} labels (one per vertex), "
-                f"got {len(labels)}"
+                f"{source}: field 'labels': expected {len(verts)} labels (one per vertex), got {len(labels)}"
             )
     basis = spec.get("basis", "user")
     if basis not in ("user", "controllable_canonical"):
@@ -154,9 +138,7 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
             raise ConfigError(f"{where}': expected an object, got {type(v).__name__}")
         extra = sorted(set(v) - set(MATRIX_KEYS) - {"label"})
         if extra:
-            raise ConfigError(
-                f"{where}': unknown key(s) {extra}; expected some of {['label', *MATRIX_KEYS]}"
-            )
+            raise ConfigError(f"{where}': unknown key(s) {extra}; expected some of {['label', *MATRIX_KEYS]}")
         for k in _REQUIRED:
             if k not in v or v[k] is None:
                 raise ConfigError(f"{where}.{k}': missing (required keys: {', '.join(_REQUIRED)})")
@@ -178,9 +160,7 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
             mats.setdefault("D22", np.zeros((p2, m)))
             _shape_check(mats["D22"], (p2, m), f"{where}.D22'")
         elif "D22" in mats:
-            raise ConfigError(
-                f"{where}.C2': missing while D22 is given (z2 = C2 x + D22 u needs both)"
-            )
+            raise ConfigError(f"{where}.C2': missing while D22 is given (z2 = C2 x + D22 u needs both)")
         if "Cy" in mats:
             _shape_check(mats["Cy"], (mats["Cy"].shape[0], n), f"{where}.Cy'")
         shape_sig = {k: M.shape for k, M in mats.items()}
@@ -211,14 +191,11 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
     if obj is None:
         obj = {}
     if not isinstance(obj, dict):
-        raise ConfigError(
-            f"{source}: field 'objective': expected an object, got {type(obj).__name__}"
-        )
+        raise ConfigError(f"{source}: field 'objective': expected an object, got {type(obj).__name__}")
     extra = sorted(set(obj) - _OBJ_KEYS)
     if extra:
         raise ConfigError(
-            f"{source}: field 'objective': unknown key(s) {extra}; "
-            f"expected some of {sorted(_OBJ_KEYS)}"
+            f"{source}: field 'objective': unknown key(s) {extra}; expected some of {sorted(_OBJ_KEYS)}"
         )
     for k in ("hinf_weight", "h2_weight"):
         _number(obj.get(k), f"{source}: field 'objective.{k}'", lo=0.0)
@@ -226,8 +203,7 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
         _number(obj.get(k), f"{source}: field 'objective.{k}'", positive=True)
     if obj.get("form", "squared") not in ("squared", "linear"):
         raise ConfigError(
-            f"{source}: field 'objective.form': expected 'squared' or 'linear', "
-            f"got {obj.get('form')!r}"
+            f"{source}: field 'objective.form': expected 'squared' or 'linear', got {obj.get('form')!r}"
         )
     if not has_h2 and ((obj.get("h2_weight") or 0) > 0 or obj.get("h2_bound") is not None):
         raise ConfigError(

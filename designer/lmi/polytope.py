@@ -245,9 +245,7 @@ class Polytope:
             labels = [f"model {i}" for i in range(len(models))]
         labels = [str(s) for s in labels]
         if len(labels) != len(models):
-            raise DimensionError(
-                f"expected {len(models)} labels (one per model), got {len(labels)}"
-            )
+            raise DimensionError(f"expected {len(models)} labels (one per model), got {len(labels)}")
         verts = []
         for mdl, lab in zip(models, labels, strict=False):
             if getattr(mdl, "dt", 0) not in (0, None):
@@ -259,9 +257,7 @@ class Polytope:
             try:
                 cc = controllable_canonical(mdl, order=order)
             except DimensionError as exc:
-                raise DimensionError(
-                    f"model '{lab}': {exc} (all vertices need equal orders)"
-                ) from None
+                raise DimensionError(f"model '{lab}': {exc} (all vertices need equal orders)") from None
             A, B, C, D = (np.asarray(x, dtype=float) for x in (cc.A, cc.B, cc.C, cc.D))
             n = A.shape[0]
             W = np.diag(np.broadcast_to(np.asarray(state_weight, dtype=float), (n,)))
@@ -297,10 +293,7 @@ class Polytope:
         spec = validate_plant_spec(spec, source=source)
         verts = []
         for v in spec["vertices"]:
-            kw = {
-                k: (None if v.get(k) is None else np.array(v[k], dtype=float))
-                for k in _MATS + ("Cy",)
-            }
+            kw = {k: (None if v.get(k) is None else np.array(v[k], dtype=float)) for k in _MATS + ("Cy",)}
             verts.append(Vertex(label=v["label"], **kw))
         poly = cls(tuple(verts), basis=spec.get("basis", "user"))
         if warn:
@@ -350,9 +343,7 @@ class Polytope:
         n = self.n
         S = sum(np.abs(v.A) for v in self.vertices)
         Bs = sum(np.abs(np.hstack([v.B1, v.B2])) for v in self.vertices)
-        Cs = sum(
-            np.abs(np.vstack([v.C1] + ([v.C2] if v.C2 is not None else []))) for v in self.vertices
-        )
+        Cs = sum(np.abs(np.vstack([v.C1] + ([v.C2] if v.C2 is not None else []))) for v in self.vertices)
         k = max(Bs.shape[1], Cs.shape[0])
         big = np.zeros((n + k, n + k))
         big[:n, :n] = S
@@ -371,9 +362,7 @@ class Polytope:
         kw = {}
         for k in _MATS + ("Cy",):
             mats = [getattr(v, k) for v in self.vertices]
-            kw[k] = (
-                None if mats[0] is None else sum(li * Mi for li, Mi in zip(lam, mats, strict=False))
-            )
+            kw[k] = None if mats[0] is None else sum(li * Mi for li, Mi in zip(lam, mats, strict=False))
         return Vertex(label="combination", **kw)
 
     def random_weights(self, count: int, rng: np.random.Generator) -> np.ndarray:

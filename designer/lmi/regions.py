@@ -157,15 +157,11 @@ class Region:
         object.__setattr__(self, "pieces", tuple(self.pieces))
         for p in self.pieces:
             if not isinstance(p, _PIECES):
-                raise TypeError(
-                    f"region piece must be one of {[c.__name__ for c in _PIECES]}, got {p!r}"
-                )
+                raise TypeError(f"region piece must be one of {[c.__name__ for c in _PIECES]}, got {p!r}")
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def from_spec(
-        cls, spec: dict | None, *, source: str = "region", defaults: dict | None = None
-    ) -> Region:
+    def from_spec(cls, spec: dict | None, *, source: str = "region", defaults: dict | None = None) -> Region:
         """Build from the PLANT.json ``region`` object.
 
         Keys (each optional): ``alpha``, ``disk_radius``, ``disk_center``, ``min_damping``,
@@ -179,9 +175,7 @@ class Region:
         known = {"alpha", "disk_radius", "disk_center", "min_damping", "vertical_strip"}
         unknown = sorted(set(spec) - known)
         if unknown:
-            raise ConfigError(
-                f"{source}: unknown key(s) {unknown}; expected some of {sorted(known)}"
-            )
+            raise ConfigError(f"{source}: unknown key(s) {unknown}; expected some of {sorted(known)}")
         full = {k: spec.get(k, defaults.get(k)) for k in known}
 
         def num(key, lo=None, hi=None, strict_lo=False):
@@ -212,8 +206,7 @@ class Region:
         if zeta is not None:
             if zeta >= 1.0:
                 raise ConfigError(
-                    f"{source}.min_damping: expected a value < 1 (sector of zero width), "
-                    f"got {zeta:g}"
+                    f"{source}.min_damping: expected a value < 1 (sector of zero width), got {zeta:g}"
                 )
             pieces.append(Sector(zeta))
         strip = full["vertical_strip"]
@@ -221,8 +214,7 @@ class Region:
             ok = isinstance(strip, (list, tuple)) and len(strip) == 2
             vals = (
                 [float(v) for v in strip]
-                if ok
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in strip)
+                if ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in strip)
                 else None
             )
             if vals is None or not all(math.isfinite(v) for v in vals) or not vals[0] < vals[1]:

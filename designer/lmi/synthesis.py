@@ -266,9 +266,7 @@ class SynthesisProblem:
         self._compiled_for = set()
 
     @classmethod
-    def for_design(
-        cls, polytope, region: Region, objective: Objective, *, margin: float
-    ) -> SynthesisProblem:
+    def for_design(cls, polytope, region: Region, objective: Objective, *, margin: float) -> SynthesisProblem:
         return cls(
             polytope,
             tuple(p.kind for p in region.pieces),
@@ -283,9 +281,7 @@ class SynthesisProblem:
     def set_values(self, region: Region, objective: Objective | None = None):
         kinds = tuple(p.kind for p in region.pieces)
         if kinds != self.kinds:
-            raise ValueError(
-                f"region pieces {kinds} differ from the compiled structure {self.kinds}"
-            )
+            raise ValueError(f"region pieces {kinds} differ from the compiled structure {self.kinds}")
         P = self.params
         for idx, p in enumerate(region.pieces):
             if p.kind == "half_plane":
@@ -407,9 +403,7 @@ def _linear_hinf_level(AX, B1, Z, p1, *, rtol=1e-12) -> float:
     CX, D11 = Z[:, :n], Z[:, n:]
 
     def lam(g):
-        H = np.block(
-            [[AX + AX.T, B1, CX.T], [B1.T, -g * np.eye(nw), D11.T], [CX, D11, -g * np.eye(p1)]]
-        )
+        H = np.block([[AX + AX.T, B1, CX.T], [B1.T, -g * np.eye(nw), D11.T], [CX, D11, -g * np.eye(p1)]])
         return float(np.max(np.linalg.eigvalsh(0.5 * (H + H.T))))
 
     hi = 1.0
@@ -581,9 +575,7 @@ def synthesize_polytope(
         On infeasibility, locate the infeasible constraint family and suggest a relaxation.
     """
     region = Region.from_spec(None) if region is None else region
-    objective = (
-        Objective(h2_weight=1.0 if polytope.has_h2 else 0.0) if objective is None else objective
-    )
+    objective = Objective(h2_weight=1.0 if polytope.has_h2 else 0.0) if objective is None else objective
     if objective.uses_h2 and not polytope.has_h2:
         raise ConfigError("objective.h2_weight: an H2 objective needs vertices with C2 (z2 output)")
     solver = solver.upper()
@@ -606,11 +598,7 @@ def synthesize_polytope(
     if raw.get("error"):
         solver_info["error"] = raw["error"]
     if "X" not in raw:
-        status = (
-            "infeasible"
-            if raw["status"] in ("infeasible", "infeasible_inaccurate")
-            else "solver_error"
-        )
+        status = "infeasible" if raw["status"] in ("infeasible", "infeasible_inaccurate") else "solver_error"
         diag = {}
         if status == "infeasible" and diagnose:
             diag = diagnose_infeasibility(sp, region, objective, solver=solver, margin=eps)
@@ -623,8 +611,7 @@ def synthesize_polytope(
                 ]
         elif status == "solver_error":
             diag = {
-                "message": raw.get("error")
-                or f"solver returned status {raw['status']!r} without a solution"
+                "message": raw.get("error") or f"solver returned status {raw['status']!r} without a solution"
             }
         return SynthesisResult(
             status,
@@ -701,9 +688,7 @@ def synthesize_polytope(
     if extra:
         cert = replace(cert, checks=cert.checks + tuple(extra))
     if raw["status"] != "optimal":
-        warns.append(
-            f"solver status {raw['status']!r}: the solution was accepted only after certification"
-        )
+        warns.append(f"solver status {raw['status']!r}: the solution was accepted only after certification")
     status = "certified" if cert.ok else "uncertified"
     reports = tuple(
         VertexReport(
@@ -809,6 +794,28 @@ def _bisect(feasible_at, good: float, bad: float, *, iters: int = 18) -> float:
     return good
 
 
+def _largest_alpha(poly, base: Region, hp, *, solver, margin, cache, max_steps: int = 12):
+    """Largest α with ``base`` (whose half-plane is replaced) feasible; None if none found."""
+
+    def ok(alpha):
+        return _feasible(
+            poly,
+            base.replace("half_plane", type(hp)(alpha)),
+            solver=solver,
+            margin=margin,
+            cache=cache,
+        )
+
+    step = max(1.0, abs(hp.alpha))
+    lo = hp.alpha - step
+    for _ in range(max_steps):
+        if ok(lo):
+            return _bisect(ok, lo, hp.alpha)
+        step *= 2.0
+        lo = hp.alpha - step
+    return None
+
+
 def diagnose_infeasibility(
     poly: Polytope, region: Region, objective: Objective, *, solver="CLARABEL", margin=1e-7
 ) -> dict:
@@ -823,9 +830,7 @@ def diagnose_infeasibility(
     families = []
     for p in region.pieces:
         ok = _feasible(poly, Region((p,)), solver=solver, margin=margin, cache=cache)
-        families.append(
-            {"family": f"region:{p.kind}", "constraint": p.describe(), "feasible_alone": ok}
-        )
+        families.append({"family": f"region:{p.kind}", "constraint": p.describe(), "feasible_alone": ok})
     vertex_polys = [Polytope((v,), basis=poly.basis) for v in poly.vertices]
     for v, vp in zip(poly.vertices, vertex_polys, strict=False):
         ok = _feasible(vp, region, solver=solver, margin=margin, cache=cache)
@@ -867,40 +872,17 @@ def diagnose_infeasibility(
         hp = region.piece("half_plane")
         if hp is not None:
             rest = region.replace("half_plane", None)
-            if _feasible(poly, rest, solver=solver, margin=margin, cache=cache):
-                step = max(1.0, abs(hp.alpha))
-                lo = hp.alpha - step
-                k = 0
-                while (
-                    not _feasible(
-                        poly,
-                        region.replace("half_plane", type(hp)(lo)),
-                        solver=solver,
-                        margin=margin,
-                        cache=cache,
-                    )
-                    and k < 12
-                ):
-                    step *= 2.0
-                    lo = hp.alpha - step
-                    k += 1
-                if k < 12:
-                    a = _bisect(
-                        lambda x: _feasible(
-                            poly,
-                            region.replace("half_plane", type(hp)(x)),
-                            solver=solver,
-                            margin=margin,
-                            cache=cache,
-                        ),
-                        lo,
-                        hp.alpha,
-                    )
-                    found["largest_feasible_alpha"] = a
-                    suggestions.append(
-                        f"largest feasible alpha is about {a:.4g} (requested {hp.alpha:g}): "
-                        f"relax region.alpha to {math.floor(a * 100) / 100:g}"
-                    )
+            base, what = (region, "other pieces kept")
+            if not _feasible(poly, rest, solver=solver, margin=margin, cache=cache):
+                base, what = (Region((hp,)), "half-plane alone, other pieces removed")
+            a = _largest_alpha(poly, base, hp, solver=solver, margin=margin, cache=cache)
+            if a is not None:
+                key = "largest_feasible_alpha" if base is region else "largest_feasible_alpha_alone"
+                found[key] = a
+                suggestions.append(
+                    f"largest feasible alpha is about {a:.4g} ({what}; requested {hp.alpha:g}): "
+                    f"relax region.alpha to {math.floor(a * 100) / 100:g}"
+                )
         sec = region.piece("sector")
         if sec is not None:
             rest = region.replace("sector", None)
@@ -925,8 +907,7 @@ def diagnose_infeasibility(
                 ):
                     found["largest_feasible_min_damping"] = z
                     suggestions.append(
-                        f"largest feasible min_damping is about {z:.4g} "
-                        f"(requested {sec.min_damping:g})"
+                        f"largest feasible min_damping is about {z:.4g} (requested {sec.min_damping:g})"
                     )
         dk = region.piece("disk")
         if dk is not None:
@@ -1038,9 +1019,7 @@ class ObserverResult:
             "certification": {
                 "checks": [c.to_dict() for c in self.checks],
                 "random_points": {
-                    "count": int(
-                        self.random_poles.size // max(len(self.poles) and self.poles[0].size, 1)
-                    ),
+                    "count": int(self.random_poles.size // max(len(self.poles) and self.poles[0].size, 1)),
                     "all_in_region": bool(np.all(self.region.contains(self.random_poles))),
                     "poles": [[float(p.real), float(p.imag)] for p in self.random_poles],
                 },
@@ -1117,11 +1096,7 @@ def synthesize_observer(
         "margin": eps,
     }
     if "X" not in raw:
-        status = (
-            "infeasible"
-            if raw["status"] in ("infeasible", "infeasible_inaccurate")
-            else "solver_error"
-        )
+        status = "infeasible" if raw["status"] in ("infeasible", "infeasible_inaccurate") else "solver_error"
         diag = (
             diagnose_infeasibility(sp, region, pure, solver=solver, margin=eps)
             if (diagnose and status == "infeasible")
