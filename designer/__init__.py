@@ -20,6 +20,14 @@ _LAZY = {
     "DriftObserver": "designer.control.observers",
     "ExtendedStateObserver": "designer.control.observers",
     "chain_gains": "designer.control.laws",
+    "chain_lqr": "designer.control.laws",
+    "fit_chain": "designer.control.laws",
+    "choose_relative_degree": "designer.control.laws",
+    "rfl_section": "designer.control.laws",
+    "SmoothTwistingController": "designer.control.laws",
+    # closed-loop simulation (designer/simulation)
+    "simulate_lti_batch": "designer.simulation.closed_loop",
+    "closed_loop_metrics": "designer.simulation.metrics",
     # deployable controller
     "Controller": "designer.runtime",
 }

@@ -215,7 +215,8 @@ def fit_chain(sys, *, band, r_max: int = 3, n_points: int = 200,
         wts = 1.0 / np.abs(q) ** 2
         b0 = float(np.sum(q.real * wts) / np.sum(wts))
         err = float(np.sqrt(np.mean(np.abs(q - b0) ** 2 * wts)))
-        phase = float(np.max(np.abs(np.angle(q / b0, deg=True))))
+        phase = (float(np.max(np.abs(np.angle(q * np.sign(b0), deg=True)))) if b0 != 0
+                 else 180.0)
         fits.append(ChainFit(r=r, b0=b0, error=err, max_phase_deg=phase))
     best = min(fits, key=lambda f: f.error)
     A, B, C = np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
