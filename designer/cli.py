@@ -69,6 +69,18 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
     p.add_argument("--solver", default="CLARABEL", help="cvxpy solver name (default: CLARABEL)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    p = sub.add_parser("design", help="the whole pipeline: identify, synthesize, validate, report")
+    p.add_argument("config", nargs="?", type=Path, metavar="CONFIG.toml",
+                   help="design configuration (default: the bundled stabilized-platform example)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--no-report", action="store_true", help="skip the HTML report")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    p = sub.add_parser("report", help="re-render DIR/report.html from the artifacts in DIR")
+    p.add_argument("dir", type=Path, metavar="DIR")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
 
 
@@ -117,6 +129,57 @@ def _cmd_synthesize(args) -> int:
     return EXIT_OK
 
 
+def _cmd_design(args) -> int:
+    from designer.config import example_config_path, load_config
+    from designer.pipeline import progress_display, run_design, write_design
+
+    path = args.config or example_config_path()
+    cfg = load_config(path)
+    prog = progress_display(enabled=not args.quiet)
+    result = run_design(cfg, progress=prog)
+    written = write_design(result, args.out, report=not args.no_report, progress=prog)
+    _print_design_summary(result)
+    for p in written:
+        print(f"wrote {p}")
+    if not result.certified:
+        print("designer: design failed: the LMI controller is not certified "
+              f"(see {args.out / 'synthesis.json'})", file=sys.stderr)
+        return EXIT_DESIGN_FAILED
+    return EXIT_OK
+
+
+def _print_design_summary(result) -> None:
+    g = result.gains_doc
+    lmi, rfl = g["lmi"], g["rfl"]
+    bounds = "".join(f", {label} bound {lmi['bounds'][key]:.4g}" for key, label in (("hinf", "H-inf"), ("h2", "H2"))
+                     if isinstance(lmi["bounds"].get(key), float))
+    print(f"LMI: {'certified' if lmi['certified'] else 'NOT certified'}{bounds}")
+    print(f"RFL: r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, k = "
+          + ", ".join(f"{k:.4g}" for k in rfl["k"]))
+    head = f"{'controller':<12} {'scenario':<18} {'rejection s':>12} {'err. ampl.':>11} {'TV(u)':>10}"
+    print(head + " diverged")
+    for row in result.validation_doc["summary"]:
+        rt = (row.get("rejection_time_s") or {}).get("median")
+        ea = (row.get("error_amplitude") or {}).get("median")
+        tv = (row.get("control_tv") or {}).get("median")
+        print(f"{row['controller']:<12} {row['scenario']:<18} "
+              f"{'-' if rt is None else f'{rt:.3g}':>12} {'-' if ea is None else f'{ea:.3g}':>11} "
+              f"{'-' if tv is None else f'{tv:.4g}':>10} {row['diverged_count']}/{row['runs']}")
+    print("(medians over vertices and interior points; report.html has the worst cases)")
+
+
+def _cmd_report(args) -> int:
+    from identification.errors import ConfigError
+    from reports import render_report
+
+    if not (args.dir / "models.json").is_file():
+        raise ConfigError(f"'{args.dir}': no models.json in this folder (expected the output of "
+                          "'designer identify' or 'designer design')")
+    path = render_report(args.dir)
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
 class _UsageError(DesignerError, ValueError):
     pass
 
@@ -125,7 +188,8 @@ def _usage(msg: str) -> _UsageError:
     return _UsageError(msg)
 
 
-_COMMANDS = {"identify": _cmd_identify, "synthesize": _cmd_synthesize}
+_COMMANDS = {"identify": _cmd_identify, "synthesize": _cmd_synthesize, "design": _cmd_design,
+             "report": _cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:
