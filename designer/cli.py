@@ -151,7 +151,8 @@ def _cmd_design(args) -> int:
 def _print_design_summary(result) -> None:
     g = result.gains_doc
     lmi, rfl = g["lmi"], g["rfl"]
-    bounds = "".join(f", {label} bound {lmi['bounds'][key]:.4g}" for key, label in (("hinf", "H-inf"), ("h2", "H2"))
+    labels = (("hinf", "H-inf"), ("h2", "H2"))
+    bounds = "".join(f", {label} bound {lmi['bounds'][key]:.4g}" for key, label in labels
                      if isinstance(lmi["bounds"].get(key), float))
     print(f"LMI: {'certified' if lmi['certified'] else 'NOT certified'}{bounds}")
     print(f"RFL: r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, k = "
