@@ -1,0 +1,177 @@
+"""Plants, the batch simulator and the metrics against independent references."""
+
+import control
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from designer.control.observers import ExtendedStateObserver
+from designer.simulation.closed_loop import simulate, simulate_lti_batch
+from designer.simulation.metrics import closed_loop_metrics
+from designer.simulation.plants import (
+    DC_MOTOR_TABLE_3_1,
+    MS150_TABLE_3_2,
+    LTIPlant,
+    LuGreArm,
+    dc_motor,
+    lugre_rhs,
+)
+from identification.errors import DimensionError
+
+#: RK4 (h = 2.5e-4) vs scipy LSODA (stiff BDF switching, rtol 1e-10) on the LuGre arm.
+LUGRE_TOL = 1e-5
+#: Batch simulator vs python-control's discrete closed loop (both exact ZOH).
+LINEAR_TOL = 1e-9
+
+
+@pytest.mark.parametrize("p", [DC_MOTOR_TABLE_3_1, MS150_TABLE_3_2])
+def test_dc_motor_dc_gain_closed_form(p):
+    """Steady state of eq. 3.4.1: ω/u = Kt / (R B + Kt Ke)."""
+    sys = dc_motor(p)
+    g = control.dcgain(sys)
+    assert g[0] == pytest.approx(p.Kt / (p.R * p.B + p.Kt * p.Ke), rel=1e-10)
+    assert g[1] == pytest.approx(0.0, abs=1e-9)  # no steady acceleration
+
+
+def test_lti_plant_matches_python_control_forced_response():
+    sys = dc_motor(MS150_TABLE_3_2)
+    dt = 1e-3
+    t = np.arange(500) * dt
+    u = np.sin(7 * t) + 0.5
+    ref = control.forced_response(control.c2d(sys, dt, "zoh"), T=t, U=u).outputs[0]
+    plant = LTIPlant(sys)
+    y = []
+    for k in range(t.size):
+        y.append(plant.output(0.0, t[k])[0])
+        plant.advance(u[k], dt, t[k])
+    np.testing.assert_allclose(y, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_lugre_arm_rk4_matches_lsoda():
+    arm = LuGreArm(x0=[0.0, 0.0, 0.0])
+    p = arm.params.array()
+    dt = 1e-3
+    t = np.arange(1500) * dt
+
+    def u_of(tt):
+        return 0.12 * np.sin(2 * tt) + 0.02
+
+    xs = []
+    for k in range(t.size):
+        xs.append(arm.x.copy())
+        arm.advance(u_of(t[k] + 0.5 * dt), dt, t[k])  # ZOH at the midpoint value
+    xs = np.array(xs)
+
+    def rhs(tt, x):
+        k = min(int(tt / dt + 1e-9), t.size - 1)
+        return lugre_rhs(x, u_of(t[k] + 0.5 * dt), p, 1.0)
+
+    sol = solve_ivp(rhs, (0, t[-1]), np.zeros(3), method="LSODA", t_eval=t, rtol=1e-10,
+                    atol=1e-12, max_step=dt)
+    assert np.max(np.abs(xs[:, 1])) > 0.1  # the arm moves through stick-slip
+    np.testing.assert_allclose(xs[:, :2], sol.y[:2].T, atol=LUGRE_TOL)
+
+
+def test_lugre_friction_schedule_scales_force():
+    arm = LuGreArm(x0=[0.0, 0.5, 0.05], friction_schedule=[(13.0, 33.0, 4.0)])
+    assert arm.friction(20.0) == pytest.approx(4.0 * arm.friction(5.0))
+
+
+def test_batch_matches_python_control_linear_loop():
+    """ESO + linear law (lmi kernel) on a strictly proper plant, far from saturation, is a
+    linear discrete loop: compare with python-control feedback + forced_response."""
+    dt = 0.01
+    P = control.ss(control.tf([2.0], [1.0, 0.5, 0.0]))  # y'' = -0.5 y' + 2 u
+    eso = ExtendedStateObserver(relative_degree=2, bandwidth=20.0, dt=dt, b0=2.0)
+    sec = eso.linear_controller([4.0, 4.0])
+    doc = {"dt": dt, "actuator": {"u_min": -1e6, "u_max": 1e6}, "lmi": sec}
+    N = 800
+    t = np.arange(N) * dt
+    d_in = 0.3 * np.sin(3 * t)
+    resp = simulate_lti_batch([P], doc, kind="lmi", t_final=N * dt, input_disturbance=d_in)
+    # reference: controller z+ = (Phi + Gu K) z + Ge y, u = K z ; plant x+ = Ad x + Bd (u + d)
+    K = np.asarray(sec["K"])
+    Phi, G = np.asarray(sec["observer"]["Phi"]), np.asarray(sec["observer"]["Gamma"])
+    Cd = control.ss(Phi + G[:, :1] @ K, G[:, 1:], K, 0, dt)
+    Pd = control.c2d(P, dt, "zoh")
+    loop = control.feedback(Pd, Cd, sign=+1)  # u = Cd y + d
+    y_ref = control.forced_response(loop, T=t, U=d_in).outputs
+    np.testing.assert_allclose(resp.y[0], y_ref, atol=LINEAR_TOL)
+
+
+def test_batch_shapes_and_decimation():
+    sys = control.ss(control.tf([1.0], [1.0, 1.0]))
+    eso = ExtendedStateObserver(relative_degree=1, bandwidth=10.0, dt=0.01, b0=1.0)
+    doc = {"dt": 0.01, "lmi": eso.linear_controller([2.0])}
+    full = simulate_lti_batch([sys] * 3, doc, kind="lmi", t_final=2.0,
+                              output_disturbance=np.ones((3, 200)), noise_std=0.01, seed=1)
+    dec = simulate_lti_batch([sys] * 3, doc, kind="lmi", t_final=2.0,
+                             output_disturbance=np.ones((3, 200)), noise_std=0.01, seed=1,
+                             decimate=10)
+    assert full.y.shape == (3, 200) and dec.y.shape == (3, 20)
+    np.testing.assert_array_equal(dec.u, full.u[:, ::10])
+    np.testing.assert_allclose(dec.stats["tv"], np.abs(np.diff(full.u, axis=1)).sum(axis=1))
+    # per-scenario seeds: different noise per scenario, reproducible per seed
+    assert not np.allclose(full.y_meas[0], full.y_meas[1])
+    with pytest.raises(DimensionError):
+        simulate_lti_batch([sys], doc, kind="lmi", t_final=2.0, output_disturbance=np.ones(7))
+
+
+def test_generic_simulate_matches_batch():
+    sys = control.ss(control.tf([1.0], [1.0, 1.0, 0.0]))
+    eso = ExtendedStateObserver(relative_degree=2, bandwidth=15.0, dt=0.01, b0=1.0)
+    doc = {"dt": 0.01, "lmi": eso.linear_controller([4.0, 4.0])}
+    from designer.runtime import Controller
+
+    t = np.arange(300) * 0.01
+    d = np.where(t > 0.5, 1.0, 0.0)
+    a = simulate(LTIPlant(sys), Controller.from_dict(doc, kind="lmi"), dt=0.01, t_final=3.0,
+                 output_disturbance=d)
+    b = simulate_lti_batch([sys], doc, kind="lmi", t_final=3.0, output_disturbance=d)
+    np.testing.assert_allclose(a.u, b.u[0], atol=1e-12)
+
+
+# ---------------------------------------------------------------- metrics
+TAU = 0.5
+
+
+def test_metrics_first_order_decay_closed_form():
+    dt = 1e-3
+    t = np.arange(0, 10, dt)
+    e = np.vstack([np.exp(-t / TAU), -2 * np.exp(-t / TAU)])
+    u = np.vstack([np.sin(2 * np.pi * t), np.zeros_like(t)])
+    m = closed_loop_metrics(t, e, u)
+    # IAE = Σ e dt: geometric sum dt (1 − q^N) / (1 − q), q = exp(−dt/τ) (≈ τ);
+    # settling 2 %: τ ln 50
+    q, n = np.exp(-dt / TAU), t.size
+    np.testing.assert_allclose(m.iae, np.array([1, 2]) * dt * (1 - q**n) / (1 - q), rtol=1e-10)
+    np.testing.assert_allclose(m.ise, np.array([1, 4]) * dt * (1 - q ** (2 * n)) / (1 - q**2),
+                               rtol=1e-10)
+    np.testing.assert_allclose(m.settling_time, TAU * np.log(50), atol=dt)
+    np.testing.assert_allclose(m.overshoot_percent, 0.0)
+    np.testing.assert_allclose(m.max_abs_e, [1, 2])
+    # total variation of sin over 10 periods = 40 (closed form), energy = ∫ sin² = 5
+    assert m.tv[0] == pytest.approx(40.0, rel=1e-3)
+    assert m.energy[0] == pytest.approx(5.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.5])
+def test_metrics_overshoot_second_order_closed_form(zeta):
+    """Error of a 2nd-order step response: e = e^{−σt}(cos ωd t + σ/ωd sin ωd t);
+    overshoot = exp(−ζπ/√(1−ζ²))."""
+    wn = 2.0
+    s, wd = zeta * wn, wn * np.sqrt(1 - zeta**2)
+    t = np.arange(0, 30, 1e-4)
+    e = np.exp(-s * t) * (np.cos(wd * t) + s / wd * np.sin(wd * t))
+    m = closed_loop_metrics(t, e, np.zeros_like(t))
+    assert m.overshoot_percent[0] == pytest.approx(
+        100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2)), rel=1e-4)
+
+
+def test_metrics_never_settles_and_event_time():
+    t = np.arange(0, 5, 0.01)
+    e = np.where(t < 1.0, 0.0, np.sin(3 * t))
+    m = closed_loop_metrics(t, e, np.zeros_like(t), t_event=1.0)
+    assert np.isinf(m.settling_time[0])
+    with pytest.raises(DimensionError):
+        closed_loop_metrics(t, e[:-1], e[:-1])
