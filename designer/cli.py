@@ -142,8 +142,11 @@ def _cmd_design(args) -> int:
     for p in written:
         print(f"wrote {p}")
     if not result.certified:
-        print("designer: design failed: the LMI controller is not certified "
-              f"(see {args.out / 'synthesis.json'})", file=sys.stderr)
+        syn = result.synthesis_doc
+        hints = (syn.get("diagnostics") or {}).get("suggestions") or []
+        print(f"designer: design failed: LMI synthesis {syn['status']}, observer "
+              f"{syn['observer']['status']}" + (f"; {hints[0]}" if hints else "")
+              + f" (see {args.out / 'synthesis.json'})", file=sys.stderr)
         return EXIT_DESIGN_FAILED
     return EXIT_OK
 
@@ -176,7 +179,12 @@ def _cmd_report(args) -> int:
     if not (args.dir / "models.json").is_file():
         raise ConfigError(f"'{args.dir}': no models.json in this folder (expected the output of "
                           "'designer identify' or 'designer design')")
-    path = render_report(args.dir)
+    title = None
+    if (args.dir / "gains.json").is_file():  # the design's name, as in the first rendering
+        from designer.artifacts import read_json
+
+        title = (read_json(args.dir / "gains.json").get("provenance", {}).get("config", {}).get("name"))
+    path = render_report(args.dir, title=title)
     print(f"wrote {path}")
     return EXIT_OK
 

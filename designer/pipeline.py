@@ -58,6 +58,7 @@ class DesignResult:
     certified: bool
     timings: dict
     warnings: tuple[str, ...] = field(default=())
+    name: str = "design"
 
 
 #: Stages of a full run (4 computing stages in run_design, 2 writing stages in write_design).
@@ -333,7 +334,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
     gains["provenance"] = _provenance(cfg, models)
     return DesignResult(models=tuple(models), models_doc=models_document(models), synthesis_doc=synthesis_doc,
                         gains_doc=gains, validation_doc=validation, certified=bool(lmi_section["certified"]),
-                        timings=prog.timings, warnings=tuple(validation["warnings"]))
+                        timings=prog.timings, warnings=tuple(validation["warnings"]), name=cfg.get("name"))
 
 
 def _verdict(validation: dict) -> dict:
@@ -383,7 +384,7 @@ def write_design(result: DesignResult, out_dir, *, report: bool = True,
             from reports import render_report
 
             with prog.stage("HTML report"):
-                render_report(stage)
+                render_report(stage, title=result.name)
         written = []
         for name in ARTIFACTS:
             if (stage / name).exists():
