@@ -29,6 +29,7 @@ __all__ = [
     "observer_figure",
     "validation_figures",
     "region_polygon",
+    "region_text",
 ]
 
 #: colour per controller name (others cycle through the palette)
@@ -142,19 +143,22 @@ def residuals_figure(residuals: Mapping | None, *, key: str, name: str) -> Figur
         return None
     bound = as_float_array([r.get("bound")])
     panels = []
-    for field_, title, ok_key in (
-        ("autocorrelation", "residual autocorrelation", "autocorrelation_ok"),
-        ("cross_correlation", "input-residual cross-correlation", "cross_correlation_ok"),
+    for field_, lag_key, title, ok_key in (
+        ("autocorrelation", "lags", "residual autocorrelation", "autocorrelation_ok"),
+        ("cross_correlation", "cross_lags", "input-residual cross-correlation",
+         "cross_correlation_ok"),
     ):
         vals = r.get(field_)
         if not _has(vals):
             continue
+        # the cross-correlation may have its own (two-sided) lags
+        x = as_float_array(r.get(lag_key)) if _has(r.get(lag_key)) else lags
         ok = r.get(ok_key)
         verdict = "" if ok is None else ("  (inside band)" if ok else "  (OUTSIDE band)")
         p = Panel(title=title + verdict, xlabel="lag [samples]", ylabel="correlation")
         if bound.size and math.isfinite(bound[0]):
             p.hband(-abs(bound[0]), abs(bound[0]), label="99 % band")
-        p.stems(lags, vals, color=PALETTE[0] if ok is not False else PALETTE[1])
+        p.stems(x, vals, color=PALETTE[0] if ok is not False else PALETTE[1])
         p.hline(0.0, color="#888888", dash=None, width=0.6)
         panels.append(p)
     if not panels:
@@ -284,7 +288,8 @@ def region_polygon(region: Mapping | None, box: tuple[float, float, float, float
     return np.array(poly, dtype=float).reshape(-1, 2)
 
 
-def _region_text(region: Mapping | None) -> str:
+def region_text(region: Mapping | None) -> str:
+    """Plain-text description of a pole region (``alpha``, disk, ``min_damping``)."""
     r = _d(region)
     parts = []
     if _num_or_none(r.get("alpha")) is not None:
@@ -372,7 +377,7 @@ def region_figure(synthesis: Mapping | None) -> Figure | None:
     p = _region_panel(s.get("region"), sets, extra, title="closed-loop poles (state feedback)")
     key = "lmi-region"
     title = "LMI pole region and closed-loop poles"
-    cap = (f"Region: {_region_text(s.get('region'))}. Crosses: closed-loop poles of each "
+    cap = (f"Region: {region_text(s.get('region'))}. Crosses: closed-loop poles of each "
            f"vertex with the synthesized K; grey dots: {rnd.get('count', extra.size)} "
            f"random interior points of the polytope (as certified).")
     return Figure(key, title, cap, render_svg([p], key=key, title=title, panel_height=320))
@@ -381,26 +386,36 @@ def region_figure(synthesis: Mapping | None) -> Figure | None:
 def observer_figure(observer: Mapping | None) -> Figure | None:
     """Observer poles (``A - L C``) of every vertex inside the observer region.
 
-    Reads ``observer.poles`` (one list per vertex, or one flat list) and ``observer.region``.
+    Reads ``observer.vertices[i].{label, poles, in_region}`` or ``observer.poles`` (one list
+    per vertex, or one flat list), ``observer.certification.random_points.poles`` and
+    ``observer.region``.
     """
     o = _d(observer)
-    raw = o.get("poles")
-    if not _has(raw):
-        return None
     sets = []
-    nested = all(isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, tuple))
-                 for v in raw)
-    groups = raw if nested else [raw]
-    for i, g in enumerate(groups):
-        ps = as_complex_array(g)
-        sets.append((f"vertex {i + 1}" if nested else "observer poles", ps,
-                     PALETTE[i % len(PALETTE)], "x"))
-    if not any(ps.size for _, ps, _, _ in sets):
+    for i, v in enumerate(o.get("vertices") or []):
+        v = _d(v)
+        label = str(v.get("label") or f"vertex {i + 1}")
+        if v.get("in_region") is False:
+            label += " (outside)"
+        sets.append((label, as_complex_array(v.get("poles")), PALETTE[i % len(PALETTE)], "x"))
+    raw = o.get("poles")
+    if not sets and _has(raw):
+        nested = all(isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, tuple))
+                     for v in raw)
+        groups = raw if nested else [raw]
+        for i, g in enumerate(groups):
+            sets.append((f"vertex {i + 1}" if nested else "observer poles", as_complex_array(g),
+                         PALETTE[i % len(PALETTE)], "x"))
+    rnd = _d(_d(o.get("certification")).get("random_points"))
+    extra = as_complex_array(rnd.get("poles"))
+    if not any(ps.size for _, ps, _, _ in sets) and extra.size == 0:
         return None
-    p = _region_panel(o.get("region"), sets, None, title="observer poles")
+    p = _region_panel(o.get("region"), sets, extra, title="observer poles")
     key = "lmi-observer"
     title = "Observer poles"
-    cap = f"Eigenvalues of A - L C per vertex; observer region: {_region_text(o.get('region'))}."
+    cap = f"Eigenvalues of A - L C per vertex; observer region: {region_text(o.get('region'))}."
+    if extra.size:
+        cap += f" Grey dots: {rnd.get('count', extra.size)} random interior points."
     return Figure(key, title, cap, render_svg([p], key=key, title=title, panel_height=300))
 
 
@@ -408,10 +423,9 @@ def observer_figure(observer: Mapping | None) -> Figure | None:
 # validation
 # ----------------------------------------------------------------------------------------
 def _controller_color(name: str, order: list[str]) -> str:
-    key = name.lower()
-    for k, c in CONTROLLER_COLORS.items():
-        if key.startswith(k):
-            return c
+    c = CONTROLLER_COLORS.get(name.lower())
+    if c is not None:
+        return c
     if name not in order:
         order.append(name)
     return PALETTE[(2 + order.index(name)) % len(PALETTE)]

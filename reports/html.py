@@ -232,16 +232,26 @@ def _validation_verdict(val: Mapping | None) -> tuple[str, str, str]:
         return ("validation not run", "na", "")
     metrics = [m for m in _l(val.get("metrics")) if isinstance(m, Mapping)]
     diverged = sum(1 for m in metrics if m.get("diverged") is True)
-    if not metrics:
-        diverged = sum(int(_d(s).get("diverged_count") or 0) for s in _l(val.get("summary")))
-    failed = [a for a in _l(val.get("assumptions")) if _d(a).get("ok") is False]
     runs = len(metrics)
+    verdict = {str(k): _d(v) for k, v in _d(val.get("verdict")).items()}
+    if not metrics and verdict:
+        diverged = sum(int(_num(v.get("diverged")) or 0) for v in verdict.values())
+        runs = sum(int(_num(v.get("runs")) or 0) for v in verdict.values())
+    elif not metrics:
+        diverged = sum(int(_num(_d(s).get("diverged_count")) or 0)
+                       for s in _l(val.get("summary")))
+    failed = [a for a in _l(val.get("assumptions")) if _d(a).get("ok") is False]
     detail = f"{runs} simulated runs" if runs else ""
     if diverged:
         return (f"validation: {diverged} run(s) diverged", "bad", detail)
     if failed:
         return (f"validation: {len(failed)} assumption check(s) failed", "warn", detail)
     return ("validation: all runs bounded", "ok", detail)
+
+
+def _num(x: Any) -> float | None:
+    v = as_float_array([x])
+    return float(v[0]) if v.size and math.isfinite(v[0]) else None
 
 
 def _collect_warnings(art: Mapping) -> list[tuple[str, str]]:
@@ -485,7 +495,18 @@ def _section_lmi(art: Mapping) -> Html:
     kv.append(["H∞ bound (LMI)", bounds.get("hinf")])
     kv.append(["H2 bound (LMI)", bounds.get("h2")])
     K = s.get("K") if s.get("K") is not None else lmi.get("K")
-    kv.append(["state-feedback gain K", _fmatrix(K)])
+    kv.append(["state-feedback gain K (u = K x)", _fmatrix(K)])
+    obj = _d(s.get("objective"))
+    if obj:
+        kv.append(["objective weights (H∞, H2)",
+                   f"{_fnum(obj.get('hinf_weight'))}, {_fnum(obj.get('h2_weight'))}"
+                   + (f" ({obj.get('form')})" if obj.get("form") else "")])
+    if s.get("region") is not None:
+        kv.append(["pole region", F.region_text(s.get("region"))])
+    scaling = _d(s.get("scaling"))
+    if scaling:
+        kv.append(["state scaling", f"{_fnum(scaling.get('state_scaling'))}"
+                   + (f" — {scaling.get('method')}" if scaling.get("method") else "")])
     parts.append(_table(["quantity", "value"], kv, cls="kv"))
     if not isinstance(syn, Mapping):
         parts.append(_missing("No synthesis.json in this run: the pole region, the per-vertex "
@@ -517,14 +538,27 @@ def _section_lmi(art: Mapping) -> Html:
         if diag:
             parts.append("<details><summary>Solver diagnostics</summary><pre>"
                          + _e(json.dumps(diag, indent=1, ensure_ascii=False)) + "</pre></details>")
-    obs = _d(s.get("observer")) or _d(lmi.get("observer"))
-    if obs:
+    obs = _d(s.get("observer"))
+    gobs = _d(lmi.get("observer"))
+    if obs or gobs:
         parts.append("<h3>Observer</h3>")
-        parts.append(_table(["quantity", "value"], [
-            ["status", obs.get("status")],
-            ["observer gain L", _fmatrix(obs.get("L"))],
-        ], cls="kv"))
-        parts.append(_fig(F.observer_figure(obs), "No observer poles stored."))
+        status = obs.get("status") or lmi.get("observer_status") or gobs.get("status")
+        L = obs.get("L") if obs.get("L") is not None else gobs.get("L")
+        rows = [["status", status], ["observer gain L", _fmatrix(L)]]
+        if obs.get("region") is not None:
+            rows.append(["observer region", F.region_text(obs.get("region"))])
+        for label, key in (("discretization (runtime)", "discretization"),
+                           ("model used by the runtime", "model")):
+            if gobs.get(key) is not None:
+                rows.append([label, str(gobs.get(key))])
+        parts.append(_table(["quantity", "value"], rows, cls="kv"))
+        ocert = _d(obs.get("certification"))
+        orows = [[str(_d(c).get("name") or ""), _ok(_d(c).get("ok")),
+                  str(_d(c).get("detail") or "")] for c in _l(ocert.get("checks"))]
+        if orows:
+            parts.append(_table(["observer certification check", "result", "detail"], orows))
+        parts.append(_fig(F.observer_figure(obs), "No observer poles stored "
+                                                  "(synthesis.json observer entry)."))
     else:
         parts.append(_missing("No observer stored for the LMI design."))
     return Html("".join(parts))
@@ -539,30 +573,57 @@ def _bound_ok(value: Any, bound: Any) -> Html:
     return _ok(bool(v[0] <= b[0] * (1 + 1e-9)))
 
 
+def _rfl_rows(rfl: Mapping) -> list[tuple[str, Any]]:
+    obs = _d(rfl.get("observer"))
+    rows: list[tuple[str, Any]] = [
+        ("relative degree r", rfl.get("relative_degree")),
+        ("input gain b0 [deg/(V·s^r)]", rfl.get("b0")),
+        ("chain gains k (k1 … kr)", rfl.get("k")),
+        ("closed-loop chain poles", _fcomplex_list(rfl.get("poles"))
+         if rfl.get("poles") is not None else None),
+        ("HOSM observer order", obs.get("order")),
+        ("observer λ", obs.get("lambda")),
+        ("observer L", obs.get("L")),
+        ("discretization", obs.get("discretization")),
+    ]
+    optional = (("λ form", obs.get("lambda_form")), ("observer substeps", obs.get("substeps")),
+                ("pole band [rad/s]", rfl.get("band")), ("b0 per model", rfl.get("b0_per_model")),
+                ("selection", rfl.get("selection")), ("b0 source", rfl.get("b0_source")))
+    rows += [r for r in optional if r[1] is not None]
+    return rows
+
+
 def _section_rfl(art: Mapping) -> Html:
     gains = art.get("gains")
     rfl = _d(_d(gains).get("rfl"))
     val = _d(art.get("validation"))
+    thesis = _d(val.get("thesis_rfl"))
     parts: list[str] = []
-    if not rfl:
+    if not rfl and not thesis:
         parts.append(_missing("No gains.json (or no rfl entry) in this run: no robust "
                               "feedback-linearization design to show."))
     else:
-        obs = _d(rfl.get("observer"))
-        parts.append(_table(["quantity", "value"], [
-            ["relative degree r", rfl.get("relative_degree")],
-            ["input gain b0 [deg/(V·s^r)]", rfl.get("b0")],
-            ["chain gains k (k1 … kr)", rfl.get("k")],
-            ["closed-loop chain poles", _fcomplex_list(rfl.get("poles"))],
-            ["HOSM observer order", obs.get("order")],
-            ["observer λ", obs.get("lambda")],
-            ["observer L", obs.get("L")],
-            ["discretization", obs.get("discretization")],
-        ], cls="kv"))
-        chain = [[_d(c).get("r"), _d(c).get("b0"), _d(c).get("fit_percent")]
-                 for c in _l(rfl.get("chain_fit"))]
+        designed = dict(_rfl_rows(rfl)) if rfl else {}
+        theirs = dict(_rfl_rows(thesis)) if thesis else {}
+        labels = list(designed) + [k for k in theirs if k not in designed]
+        headers = ["quantity"]
+        if rfl:
+            headers.append("designed (gains.json)")
+        if thesis:
+            headers.append("thesis choice (validated beside it)")
+        rows = []
+        for k in labels:
+            row: list[Any] = [k]
+            if rfl:
+                row.append(designed.get(k))
+            if thesis:
+                row.append(theirs.get(k))
+            rows.append(row)
+        parts.append(_table(headers, rows, cls="kv"))
+        chain = [[str(_d(c).get("model") or ""), _d(c).get("r"), _d(c).get("b0"),
+                  _d(c).get("fit_percent")] for c in _l(rfl.get("chain_fit"))]
         if chain:
-            parts.append(_table(["relative degree r", "b0", "chain fit [%]"], chain,
+            parts.append(_table(["model", "relative degree r", "b0", "chain fit [%]"], chain,
                                 caption="Integrator-chain fit used to choose r and b0"))
     arows = [[str(_d(a).get("check") or ""), str(_d(a).get("model") or ""),
               _ok(_d(a).get("ok")), str(_d(a).get("detail") or "")]
@@ -648,10 +709,16 @@ def _section_validation(art: Mapping) -> Html:
         parts.append(f"<p>Plants: {nv} vertex model(s), {ni} random interior point(s) of the "
                      f"polytope.</p>")
     ctrl_meta = [_d(c) for c in _l(val.get("controllers"))]
+    verdict = {str(k): _d(v) for k, v in _d(val.get("verdict")).items()}
     if ctrl_meta:
-        parts.append(_table(["controller", "description"],
-                            [[str(c.get("name") or ""), str(c.get("description") or "")]
-                             for c in ctrl_meta]))
+        crow = []
+        for c in ctrl_meta:
+            name = str(c.get("name") or "")
+            v = verdict.get(name, {})
+            crow.append([name, str(c.get("description") or ""), v.get("runs"),
+                         v.get("diverged"), _ok(v.get("ok")) if v else _ok(None)])
+        parts.append(_table(["controller", "description", "runs", "diverged", "verdict"],
+                            crow))
     controllers = [str(c.get("name")) for c in ctrl_meta if c.get("name") is not None]
     for m in _l(val.get("metrics")) + _l(val.get("summary")):
         c = str(_d(m).get("controller"))
@@ -660,13 +727,18 @@ def _section_validation(art: Mapping) -> Html:
     scenarios = [_d(s) for s in _l(val.get("scenarios"))]
     if scenarios:
         parts.append(_table(["scenario", "kind", "amplitude [deg]", "frequency [Hz]",
-                             "noise std [deg]"],
+                             "noise std [deg]", "duration [s]"],
                             [[str(s.get("name") or ""), str(s.get("kind") or ""),
-                              s.get("amplitude_deg"), s.get("frequency_hz"), s.get("noise_std")]
+                              s.get("amplitude_deg"), s.get("frequency_hz"), s.get("noise_std"),
+                              s.get("duration_s", val.get("duration_s"))]
                              for s in scenarios]))
     if scenarios and controllers:
-        for n, s in enumerate(scenarios, start=1):
-            parts.append(_comparison_table(val, s, controllers, n))
+        tables = [_comparison_table(val, s, controllers, n)
+                  for n, s in enumerate(scenarios, start=1)]
+        parts.extend(tables)
+        if any("∞" in t for t in tables):
+            parts.append(Html('<p class="note">∞: the error did not settle inside the band '
+                              "before the end of the run (no rejection time).</p>"))
     elif not scenarios:
         parts.append(_missing("validation.json lists no scenarios."))
     act = _d(_d(art.get("gains")).get("actuator"))
@@ -702,32 +774,45 @@ def _section_provenance(art: Mapping, source: str | None) -> Html:
     if tool:
         kv.append(["identification tool", f"{tool.get('name') or '—'} {tool.get('version') or ''}"])
     if prov:
-        kv.append(["design tool version", prov.get("tool_version")])
+        kv.append(["design tool", f"{prov.get('tool') or ''} {prov.get('tool_version') or ''}"
+                   .strip() or None])
         kv.append(["created", prov.get("created")])
+        if prov.get("config_path") is not None:
+            kv.append(["configuration file", _code(str(prov.get("config_path")))])
     if kv:
         parts.append(_table(["quantity", "value"], kv, cls="kv"))
     recs: list[list[Any]] = []
-    seen = set()
+    seen: set[tuple[str, str]] = set()
+
+    def add(role: str, src: Mapping) -> None:
+        if not src:
+            return
+        key = (str(src.get("path")), str(src.get("sha256")))
+        if key in seen:
+            return
+        seen.add(key)
+        recs.append([role, str(src.get("path") or "—"), _code(str(src.get("sha256") or "—"))])
+
     for r in _l(prov.get("recordings")):
         r = _d(r)
-        key = (str(r.get("path")), str(r.get("sha256")))
-        seen.add(key)
-        recs.append([str(r.get("path") or "—"), _code(str(r.get("sha256") or "—"))])
-    for m in _models(art):
-        for src in (_d(m.get("source")), _d(_d(m.get("validation")).get("source"))):
-            if not src:
-                continue
-            key = (str(src.get("path")), str(src.get("sha256")))
-            if key not in seen:
-                seen.add(key)
-                recs.append([str(src.get("path") or "—"), _code(str(src.get("sha256") or "—"))])
+        add(str(r.get("name") or "recording"), r)
+        add(f"{r.get('name') or 'recording'} (validation)", _d(r.get("validation")))
+    for i, m in enumerate(_models(art)):
+        add(_model_name(m, i), _d(m.get("source")))
+        add(f"{_model_name(m, i)} (validation)", _d(_d(m.get("validation")).get("source")))
     if recs:
-        parts.append(_table(["input file", "sha256"], recs, cls="compact"))
+        parts.append(_table(["recording", "input file", "sha256"], recs, cls="compact"))
     cfg = prov.get("config")
     if cfg is not None:
-        text = cfg if isinstance(cfg, str) else json.dumps(cfg, indent=1, ensure_ascii=False)
-        parts.append("<details><summary>Configuration</summary><pre>" + _e(text)
-                     + "</pre></details>")
+        flat = isinstance(cfg, Mapping) and all(
+            not isinstance(v, Mapping) for v in cfg.values())
+        if flat:
+            body = _table(["key", "value"], [[str(k), v] for k, v in cfg.items()],
+                          cls="compact")
+        else:
+            text = cfg if isinstance(cfg, str) else json.dumps(cfg, indent=1, ensure_ascii=False)
+            body = Html("<pre>" + _e(text) + "</pre>")
+        parts.append("<details><summary>Configuration</summary>" + body + "</details>")
     if not parts:
         return _missing("No provenance recorded (gains.json absent, models.json without "
                         "tool or source information).")
@@ -753,6 +838,7 @@ table.compare td:not(:first-child){text-align:right}
  font-weight:600;color:#fff;background:#888}.badge.ok{background:var(--ok)}
 .badge.bad{background:var(--bad)}.badge.warn{background:var(--warn)}.badge.na{background:#999}
 .badges .badge{font-size:1em;padding:3px 12px;margin-right:6px}
+.note{font-size:.85em;color:var(--mut)}
 .missing{color:var(--mut);font-style:italic;border-left:3px solid var(--line);
  padding-left:8px}
 figure{margin:1em 0;max-width:100%}figure svg{max-width:100%;height:auto;display:block}
@@ -835,6 +921,13 @@ def render_report(run_dir: str | os.PathLike, *, title: str | None = None) -> Pa
 
     run_dir = Path(run_dir)
     art = load_artifacts(run_dir)
-    doc = build_report(art, title=title or f"Design report — {run_dir.resolve().name}",
-                       source=str(run_dir))
+    shown = run_dir.resolve()
+    if shown.name.startswith("."):
+        # a hidden staging folder inside the output folder (atomic multi-file writes):
+        # name the output folder the files are about to be moved to
+        shown = shown.parent
+    if title is None:
+        name = _d(_d(_d(art.get("gains")).get("provenance")).get("config")).get("name")
+        title = f"Design report — {name}" if name else f"Design report — {shown.name}"
+    doc = build_report(art, title=title, source=str(shown))
     return write_text_atomic(run_dir / REPORT_NAME, doc)

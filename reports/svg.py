@@ -131,11 +131,9 @@ def nice_ticks(lo: float, hi: float, *, target: int = 5) -> np.ndarray:
         span = hi - lo
     raw = span / max(target, 1)
     mag = 10.0 ** math.floor(math.log10(raw))
-    step = mag
-    for m in (1.0, 2.0, 5.0, 10.0):
-        if m * mag >= raw * 0.999:
-            step = m * mag
-            break
+    # the {1, 2, 5} x 10^k step whose interval count is closest to the target
+    step = min((m * mag for m in (0.5, 1.0, 2.0, 5.0, 10.0)),
+               key=lambda st: (abs(span / st - target), -st))
     first = math.ceil(lo / step - 1e-9)
     last = math.floor(hi / step + 1e-9)
     ticks = np.arange(first, last + 1) * step

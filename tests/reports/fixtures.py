@@ -60,8 +60,11 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
     lags = np.arange(0, 26)
     resid = rng.normal(size=n)
     ac = np.array([np.dot(resid[: n - k], resid[k:]) for k in lags]) / np.dot(resid, resid)
-    xc = np.array([np.dot(u[: n - k], resid[k:]) for k in lags]) / (
-        np.linalg.norm(u) * np.linalg.norm(resid))
+    # models 0 and 1: two-sided cross-correlation with its own lags (the pipeline's form);
+    # model 2: one-sided on the autocorrelation lags (the brief's form)
+    cross_lags = np.arange(-25, 26) if i < 2 else lags
+    xc = np.array([np.dot(u[max(0, -k): n - max(0, k)], resid[max(0, k): n - max(0, -k)])
+                   for k in cross_lags]) / (np.linalg.norm(u) * np.linalg.norm(resid))
     w = np.logspace(-1, np.log10(np.pi / DT), 120)
     resp = control.frequency_response(sys_c, w)
     mag = np.abs(np.squeeze(resp.complex))
@@ -89,7 +92,8 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
                 "prediction_steps": 5},
         "residuals": {"lags": lags.tolist(), "autocorrelation": ac.tolist(),
                       "cross_correlation": xc.tolist(), "bound": 2.576 / np.sqrt(n),
-                      "autocorrelation_ok": True, "cross_correlation_ok": i != 2},
+                      "autocorrelation_ok": True, "cross_correlation_ok": i != 2,
+                      **({"cross_lags": cross_lags.tolist()} if i < 2 else {})},
         "validation": {
             "source": {"path": f"data/platform/{name.replace(' ', '_')}_val.csv",
                        "sha256": "cd" * 32, "samples": 600, "duration_s": 30.0},
@@ -97,7 +101,8 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
                     "prediction_steps": 5},
             "residuals": {"lags": lags.tolist(), "autocorrelation": ac.tolist(),
                           "cross_correlation": xc.tolist(), "bound": 2.576 / np.sqrt(600),
-                          "autocorrelation_ok": True, "cross_correlation_ok": True},
+                          "autocorrelation_ok": True, "cross_correlation_ok": True,
+                          **({"cross_lags": cross_lags.tolist()} if i < 2 else {})},
             "trace": {"t": val_t.tolist(), "u": u[:600].tolist(), "y": y[:600].tolist(),
                       "y_sim": y_sim[:600].tolist()},
         },
@@ -152,8 +157,16 @@ def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
                        {"name": "H-infinity norms <= bound", "ok": True, "detail": ""}],
             "random_points": {"count": N_RANDOM, "all_in_region": True, "poles": rand_poles}},
         "observer": {"L": L.tolist(), "status": "certified",
-                     "poles": [_complex_list(np.linalg.eigvals(A - L @ C))
-                               for A, C in zip(As, Cs, strict=True)],
+                     "vertices": [{"label": m["name"],
+                                   "poles": _complex_list(np.linalg.eigvals(A - L @ C)),
+                                   "in_region": True}
+                                  for m, A, C in zip(models, As, Cs, strict=True)],
+                     "certification": {
+                         "checks": [{"name": "observer_poles_in_region", "ok": True,
+                                     "detail": "3/3 vertices"}],
+                         "random_points": {"count": 5, "all_in_region": True, "poles": [
+                             _complex_list(np.linalg.eigvals(A - L @ C))
+                             for A, C in zip(As, Cs, strict=True)][:2]}},
                      "region": dict(OBSERVER_REGION)},
         "diagnostics": {"iterations": 17, "scaling": [1.0, 0.1, 0.01]},
         "warnings": [],
@@ -226,6 +239,13 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
         ] + [{"check": "relative degree 3", "model": "all", "ok": True, "detail": ""},
              {"check": "observer L >= |f'|", "model": "all", "ok": False,
               "detail": "L = 50 < estimated 72"}],
+        "thesis_rfl": {"relative_degree": 3, "b0": 73.9, "k": [960.0, 296.0, 30.0],
+                       "poles": [-8.0, -10.0, -12.0],
+                       "observer": {"order": 3, "lambda": [10.0, 20.0, 40.0, 10.0], "L": 50.0,
+                                    "discretization": "taylor"},
+                       "b0_source": "C A^2 B of the no-payload model"},
+        "verdict": {c["name"]: {"diverged": 0, "runs": len(plants) * len(scenarios),
+                                "ok": True} for c in controllers},
         "warnings": ["RFL: observer gain L below the estimated drift-derivative bound"],
     }
 
@@ -244,9 +264,16 @@ def _gains(models: list[dict], syn: dict) -> dict:
                               {"r": 3, "b0": -35.2, "fit_percent": 90.4}],
                 "observer": {"order": 4, "lambda": [10.0, 20.0, 40.0, 10.0], "L": 50.0,
                              "discretization": "explicit Euler at dt"}},
-        "provenance": {"tool_version": "0.1.0", "created": "2026-12-14T05:00:00Z",
-                       "config": {"controller": {"dt": 0.01}, "lmi": {"region": REGION}},
-                       "recordings": [{"path": m["source"]["path"], "sha256": m["source"]["sha256"]}
+        "provenance": {"tool": "robust-designer", "tool_version": "0.1.0",
+                       "created": "2026-12-14T05:00:00Z", "config_path": "platform.toml",
+                       "config": {"name": "fixture platform", "controller.dt": 0.01,
+                                  "lmi.region.alpha": REGION["alpha"],
+                                  "rfl.poles": [-8.0, -10.0, -12.0]},
+                       "recordings": [{"name": m["name"], "path": m["source"]["path"],
+                                       "sha256": m["source"]["sha256"],
+                                       "validation": {"path": m["validation"]["source"]["path"],
+                                                      "sha256": m["validation"]["source"]
+                                                      ["sha256"]}}
                                       for m in models]},
     }
 

@@ -131,12 +131,32 @@ def test_pole_zero_map_marks_every_pole_and_zero(full, index):
     assert fig.svg.count('class="mk-o"') == len(m["continuous"]["zeros"])
 
 
-def test_observer_figure_accepts_per_vertex_and_flat_pole_lists(full):
+def test_observer_figure_accepts_vertex_entries_and_pole_lists(full):
     obs = full["synthesis"]["observer"]
+    per_vertex = [v["poles"] for v in obs["vertices"]]
+    n_random = sum(len(p) for p in obs["certification"]["random_points"]["poles"])
     fig = F.observer_figure(obs)
-    assert fig.svg.count('class="mk-x"') == sum(len(p) for p in obs["poles"])
-    flat = dict(obs, poles=obs["poles"][0])
-    assert F.observer_figure(flat).svg.count('class="mk-x"') == len(obs["poles"][0])
+    assert fig.svg.count('class="mk-x"') == sum(len(p) for p in per_vertex)
+    assert fig.svg.count('class="mk-dot"') == n_random
+    for v in obs["vertices"]:
+        assert f">{v['label']}</text>" in fig.svg
+    # the brief's alternative forms: one pole list per vertex, or one flat list
+    nested = {"poles": per_vertex, "region": obs["region"]}
+    assert F.observer_figure(nested).svg.count('class="mk-x"') == sum(map(len, per_vertex))
+    flat = {"poles": per_vertex[0]}
+    assert F.observer_figure(flat).svg.count('class="mk-x"') == len(per_vertex[0])
+
+
+@pytest.mark.parametrize("index", range(len(TABLE_C1)))
+def test_cross_correlation_uses_its_own_lags(full, index):
+    res = full["models"]["models"][index]["residuals"]
+    fig = F.residuals_figure(res, key="r", name="m")
+    stems = fig.svg.count('<line x1=')
+    assert stems == len(res["autocorrelation"]) + len(res["cross_correlation"])
+    lags = res.get("cross_lags", res["lags"])
+    assert len(lags) == len(res["cross_correlation"])
+    # two-sided lags put a negative tick on the second panel's axis
+    assert ('text-anchor="middle">-' in fig.svg) == (min(lags) < 0)
 
 
 def test_validation_figures_one_per_scenario_with_limits(full):

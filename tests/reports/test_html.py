@@ -280,3 +280,52 @@ def test_bad_run_folders_raise_config_error_and_keep_the_old_report(tmp_path, fu
         load_artifacts(run)
     assert (run / "report.html").read_text(encoding="utf-8") == good
     assert not [p for p in run.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_rfl_section_shows_the_design_beside_the_thesis_choice(full):
+    c = _parse(build_report(full))
+    (rows,) = [t["rows"] for t in c.tables
+               if t["rows"] and t["rows"][0][:1] == ["quantity"] and len(t["rows"][0]) == 3
+               and t["rows"][0][2].startswith("thesis")]
+    by = {r[0]: r[1:] for r in rows[1:]}
+    # DESIGN.md: poles -8, -10, -12 -> k = [960, 296, 30]
+    assert by["chain gains k (k1 … kr)"] == ["[960, 296, 30]", "[960, 296, 30]"]
+    assert by["closed-loop chain poles"] == ["-8, -10, -12", "-8, -10, -12"]
+    assert by["b0 source"][1] == full["validation"]["thesis_rfl"]["b0_source"]
+
+
+def test_validation_verdict_per_controller_and_infinite_worst_case(full):
+    val = full["validation"]
+    val["verdict"]["RFL"] = {"diverged": 2, "runs": 14, "ok": False}
+    val["summary"][0]["rejection_time_s"]["worst"] = "inf"
+    doc = build_report(full)
+    c = _parse(doc)
+    (rows,) = [t["rows"] for t in c.tables if t["rows"] and t["rows"][0][-1] == "verdict"]
+    assert [r[-1] for r in rows[1:]] == ["pass", "FAIL"]
+    assert [r[3] for r in rows[1:]] == ["0", "2"]
+    step = _compare_tables(doc)[0]
+    lmi_col = step[0].index("LMI")
+    assert step[1][lmi_col].endswith("(∞)")
+    assert "did not settle" in doc
+
+
+def test_provenance_lists_every_input_file_and_the_configuration(full):
+    doc = build_report(full)
+    prov = doc[doc.index('<section id="provenance">'):]
+    for r in full["gains"]["provenance"]["recordings"]:
+        assert r["sha256"] in prov and r["validation"]["sha256"] in prov
+    for key in full["gains"]["provenance"]["config"]:
+        assert f"<td>{key}</td>" in prov
+
+
+def test_title_and_folder_shown_for_a_staging_folder(tmp_path, full):
+    # the pipeline renders inside a hidden staging folder of the output folder
+    out = tmp_path / "design-out"
+    stage = write_run(out / ".designer-staging-x1", full)
+    doc = render_report(stage).read_text(encoding="utf-8")
+    assert "<title>Design report — fixture platform</title>" in doc
+    assert f"Run folder: <code>{out.resolve()}</code>" in doc
+    assert ".designer-staging" not in doc
+    del full["gains"]["provenance"]["config"]["name"]
+    run = write_run(tmp_path / "plain-run", full)
+    assert "<title>Design report — plain-run</title>" in render_report(run).read_text("utf-8")
