@@ -63,7 +63,7 @@ def _solver_options(solver: str) -> dict:
     if solver == "CLARABEL":
         return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": 500}
     if solver == "SCS":
-        return {"eps_abs": tol, "eps_rel": tol, "max_iters": 200_000}
+        return {"eps_abs": tol, "eps_rel": tol, "max_iters": 50_000}
     if solver == "CVXOPT":
         return {"abstol": tol, "reltol": tol, "feastol": tol}
     return {}
@@ -543,6 +543,16 @@ def _scaling_for(polytope: Polytope, scale: bool):
     return sp, T, info
 
 
+def _check_solver(solver: str) -> str:
+    import cvxpy as cp
+
+    name = str(solver).upper()
+    installed = cp.installed_solvers()
+    if name not in installed:
+        raise ConfigError(f"solver: expected one of the installed cvxpy solvers {installed}, got {solver!r}")
+    return name
+
+
 def synthesize_polytope(
     polytope: Polytope,
     *,
@@ -578,7 +588,7 @@ def synthesize_polytope(
     objective = Objective(h2_weight=1.0 if polytope.has_h2 else 0.0) if objective is None else objective
     if objective.uses_h2 and not polytope.has_h2:
         raise ConfigError("objective.h2_weight: an H2 objective needs vertices with C2 (z2 output)")
-    solver = solver.upper()
+    solver = _check_solver(solver)
     tol = SOLVER_TOLERANCES.get(solver, 1e-7)
     eps = MARGIN_FACTOR * tol if margin is None else float(margin)
     warns = list(warnings_list or [])
@@ -600,6 +610,11 @@ def synthesize_polytope(
     if "X" not in raw:
         status = "infeasible" if raw["status"] in ("infeasible", "infeasible_inaccurate") else "solver_error"
         diag = {}
+        if raw["status"] == "infeasible_inaccurate":
+            warns.append(
+                "solver status 'infeasible_inaccurate': infeasibility was not proved to full "
+                "accuracy; the problem may be feasible but badly conditioned"
+            )
         if status == "infeasible" and diagnose:
             diag = diagnose_infeasibility(sp, region, objective, solver=solver, margin=eps)
             if polytope.basis != "controllable_canonical" and basis_mismatch(polytope.vertices):
@@ -1083,7 +1098,7 @@ def synthesize_observer(
         ),
         basis="dual",
     )
-    solver = solver.upper()
+    solver = _check_solver(solver)
     eps = MARGIN_FACTOR * SOLVER_TOLERANCES.get(solver, 1e-7) if margin is None else float(margin)
     sp, T, _ = _scaling_for(dual, scale)
     pure = Objective(hinf_weight=0.0, h2_weight=0.0)

@@ -1,0 +1,58 @@
+"""Single-vertex H∞ / H2 optimal state feedback equals the Riccati solutions.
+
+References: COMPleib HE1 and DIS1 (stored optima computed by scipy Riccati, independent of any
+LMI, /work/shared/data/compleib), recomputed here by scipy, and the two-mass-spring benchmark of
+Wie & Bernstein (1992) with its Riccati optima computed in the test (see ``refs``).
+"""
+
+import numpy as np
+import pytest
+
+from designer.lmi.synthesis import synthesize
+
+from .refs import compleib, riccati_h2, riccati_hinf, spec_single, two_mass_spring
+
+#: Issue 3: LMI optimum vs Riccati optimum, relative.
+RICCATI_RTOL = 1e-4
+#: Our scipy recomputation vs the stored COMPleib optima.
+STORED_RTOL = 1e-6
+
+PLANTS = {
+    "HE1": lambda: compleib("HE1"),
+    "DIS1": lambda: compleib("DIS1"),
+    "two-mass-spring": two_mass_spring,
+}
+
+
+@pytest.mark.parametrize("name", ["HE1", "DIS1"])
+def test_scipy_riccati_reproduces_stored_compleib_optima(name):
+    p = compleib(name)
+    ref = p["reference"]
+    args = (p["A"], p["B1"], p["B2"], p["C1"], p["D12"])
+    np.testing.assert_allclose(riccati_h2(*args), ref["h2_optimal_state_feedback"], rtol=STORED_RTOL)
+    np.testing.assert_allclose(riccati_hinf(*args), ref["hinf_optimal_state_feedback"], rtol=STORED_RTOL)
+
+
+@pytest.mark.parametrize("name", list(PLANTS))
+@pytest.mark.parametrize("norm", ["hinf", "h2"])
+def test_lmi_optimum_equals_riccati(name, norm):
+    p = PLANTS[name]()
+    args = (p["A"], p["B1"], p["B2"], p["C1"], p["D12"])
+    assert np.linalg.matrix_rank(p["D12"]) == p["D12"].shape[1]  # D12 full column rank
+    if norm == "hinf":
+        ref = riccati_hinf(*args)
+        obj = {"hinf_weight": 1.0, "h2_weight": 0.0}
+    else:
+        ref = riccati_h2(*args)
+        obj = {"hinf_weight": 0.0, "h2_weight": 1.0}
+    if "reference" in p:  # the stored COMPleib optimum is a second, independent reference
+        stored = p["reference"][f"{norm}_optimal_state_feedback"]
+        np.testing.assert_allclose(ref, stored, rtol=STORED_RTOL)
+    res = synthesize(spec_single(p, obj))
+    assert res.status == "certified", res.certification.failed()
+    # the bound proved by the LMI certificate and the actual norm of the returned K
+    np.testing.assert_allclose(res.bounds[norm], ref, rtol=RICCATI_RTOL)
+    actual = getattr(res.vertices[0], norm)
+    np.testing.assert_allclose(actual, ref, rtol=RICCATI_RTOL)
+    assert actual >= ref * (1 - 1e-9)  # no gain can beat the Riccati optimum
+    assert res.K.shape == (p["B2"].shape[1], p["A"].shape[0])
