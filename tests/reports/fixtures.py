@@ -60,9 +60,7 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
     lags = np.arange(0, 26)
     resid = rng.normal(size=n)
     ac = np.array([np.dot(resid[: n - k], resid[k:]) for k in lags]) / np.dot(resid, resid)
-    # models 0 and 1: two-sided cross-correlation with its own lags (the pipeline's form);
-    # model 2: one-sided on the autocorrelation lags (the brief's form)
-    cross_lags = np.arange(-25, 26) if i < 2 else lags
+    cross_lags = np.arange(-25, 26)  # two-sided, with its own lags (models schema)
     xc = np.array([np.dot(u[max(0, -k): n - max(0, k)], resid[max(0, k): n - max(0, -k)])
                    for k in cross_lags]) / (np.linalg.norm(u) * np.linalg.norm(resid))
     w = np.logspace(-1, np.log10(np.pi / DT), 120)
@@ -93,7 +91,7 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
         "residuals": {"lags": lags.tolist(), "autocorrelation": ac.tolist(),
                       "cross_correlation": xc.tolist(), "bound": 2.576 / np.sqrt(n),
                       "autocorrelation_ok": True, "cross_correlation_ok": i != 2,
-                      **({"cross_lags": cross_lags.tolist()} if i < 2 else {})},
+                      "cross_lags": cross_lags.tolist()},
         "validation": {
             "source": {"path": f"data/platform/{name.replace(' ', '_')}_val.csv",
                        "sha256": "cd" * 32, "samples": 600, "duration_s": 30.0},
@@ -102,7 +100,7 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
             "residuals": {"lags": lags.tolist(), "autocorrelation": ac.tolist(),
                           "cross_correlation": xc.tolist(), "bound": 2.576 / np.sqrt(600),
                           "autocorrelation_ok": True, "cross_correlation_ok": True,
-                          **({"cross_lags": cross_lags.tolist()} if i < 2 else {})},
+                          "cross_lags": cross_lags.tolist()},
             "trace": {"t": val_t.tolist(), "u": u[:600].tolist(), "y": y[:600].tolist(),
                       "y_sim": y_sim[:600].tolist()},
         },
@@ -142,7 +140,7 @@ def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
         wts = rng.dirichlet(np.ones(len(As)))
         A = sum(wk * Ak for wk, Ak in zip(wts, As, strict=True))
         B = sum(wk * Bk for wk, Bk in zip(wts, Bs, strict=True))
-        rand_poles.append(_complex_list(np.linalg.eigvals(A - B @ K)))
+        rand_poles.extend(_complex_list(np.linalg.eigvals(A - B @ K)))
     hinf_bound = 1.1 * max(v["hinf"] for v in verts)
     return {
         "schema_version": 1,
@@ -151,6 +149,9 @@ def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
         "bounds": {"hinf": hinf_bound, "h2": 0.6 * hinf_bound},
         "vertices": verts,
         "solver": {"name": "CLARABEL", "status": "optimal", "solve_time_s": 0.042},
+        "objective": {"hinf_weight": 1.0, "h2_weight": 1.0},
+        "scaling": {"applied": True, "method": "common diagonal balancing",
+                    "state_scaling": [0.0625, 0.25, 1.0]},
         "region": dict(REGION),
         "certification": {
             "checks": [{"name": "closed-loop poles in region", "ok": True, "detail": "3/3"},
@@ -164,9 +165,9 @@ def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
                      "certification": {
                          "checks": [{"name": "observer_poles_in_region", "ok": True,
                                      "detail": "3/3 vertices"}],
-                         "random_points": {"count": 5, "all_in_region": True, "poles": [
-                             _complex_list(np.linalg.eigvals(A - L @ C))
-                             for A, C in zip(As, Cs, strict=True)][:2]}},
+                         "random_points": {"count": 2, "all_in_region": True, "poles": [
+                             z for A, C in list(zip(As, Cs, strict=True))[:2]
+                             for z in _complex_list(np.linalg.eigvals(A - L @ C))]}},
                      "region": dict(OBSERVER_REGION)},
         "diagnostics": {"iterations": 17, "scaling": [1.0, 0.1, 0.01]},
         "warnings": [],
@@ -183,12 +184,13 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                        "weights": rng.dirichlet(np.ones(3)).tolist()})
     scenarios = [
         {"name": "step", "kind": "step", "amplitude_deg": 5.0, "frequency_hz": None,
-         "noise_std": 0.05},
+         "noise_std": 0.05, "duration_s": dur},
         {"name": "sine", "kind": "sine", "amplitude_deg": 5.0, "frequency_hz": 0.055,
-         "noise_std": 0.05},
+         "noise_std": 0.05, "duration_s": dur},
     ]
-    controllers = [{"name": "LMI", "description": "LMI state feedback + observer"},
-                   {"name": "RFL", "description": "robust FL + HOSM observer (r = 3)"}]
+    controllers = [{"name": "LMI", "kind": "lmi", "description": "LMI state feedback + observer"},
+                   {"name": "RFL", "kind": "rfl",
+                    "description": "robust FL + HOSM observer (r = 3)"}]
     tau = {"LMI": 0.35, "RFL": 0.25}
     metrics, traces = [], []
     for s in scenarios:
@@ -224,7 +226,8 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
         for c in controllers:
             rows = [m for m in metrics if m["controller"] == c["name"]
                     and m["scenario"] == s["name"]]
-            entry = {"controller": c["name"], "scenario": s["name"], "diverged_count": 0}
+            entry = {"controller": c["name"], "scenario": s["name"], "diverged_count": 0,
+                     "runs": len(rows)}
             for f in ("rejection_time_s", "error_amplitude", "control_tv"):
                 v = np.array([r[f] for r in rows])
                 entry[f] = {"median": float(np.median(v)), "worst": float(np.max(v))}
@@ -256,14 +259,16 @@ def _gains(models: list[dict], syn: dict) -> dict:
         "plant_basis": {"description": "controllable canonical form (B = e_n), states "
                                        "[y, y', y''] scaled", "order": 3},
         "lmi": {"certified": syn["status"] == "certified", "K": syn["K"], "bounds": syn["bounds"],
-                "observer": {"L": syn["observer"]["L"]}},
+                "observer": {"L": syn["observer"]["L"], "Phi": np.eye(3).tolist(),
+                             "Gamma": np.zeros((3, 2)).tolist(), "discretization": "zoh",
+                             "model": "centre of the polytope"}},
         "rfl": {"relative_degree": 3, "b0": -35.2, "k": [960.0, 296.0, 30.0],
-                "poles": _complex_list([-8.0, -10.0, -12.0]),
+                "poles": [-8.0, -10.0, -12.0],
                 "chain_fit": [{"r": 1, "b0": -1.2, "fit_percent": 40.1},
                               {"r": 2, "b0": -8.7, "fit_percent": 71.3},
                               {"r": 3, "b0": -35.2, "fit_percent": 90.4}],
                 "observer": {"order": 4, "lambda": [10.0, 20.0, 40.0, 10.0], "L": 50.0,
-                             "discretization": "explicit Euler at dt"}},
+                             "discretization": "euler", "substeps": 1}},
         "provenance": {"tool": "robust-designer", "tool_version": "0.1.0",
                        "created": "2026-12-14T05:00:00Z", "config_path": "platform.toml",
                        "config": {"name": "fixture platform", "controller.dt": 0.01,

@@ -95,7 +95,7 @@ def test_region_figure_draws_every_vertex_and_interior_pole(full):
     syn = full["synthesis"]
     fig = F.region_figure(syn)
     n_vertex = sum(len(v["poles"]) for v in syn["vertices"])
-    n_random = sum(len(p) for p in syn["certification"]["random_points"]["poles"])
+    n_random = len(syn["certification"]["random_points"]["poles"])  # flat [re, im] list
     assert fig.svg.count('class="mk-x"') == n_vertex
     assert fig.svg.count('class="mk-dot"') == n_random
     for v in syn["vertices"]:
@@ -134,7 +134,7 @@ def test_pole_zero_map_marks_every_pole_and_zero(full, index):
 def test_observer_figure_accepts_vertex_entries_and_pole_lists(full):
     obs = full["synthesis"]["observer"]
     per_vertex = [v["poles"] for v in obs["vertices"]]
-    n_random = sum(len(p) for p in obs["certification"]["random_points"]["poles"])
+    n_random = len(obs["certification"]["random_points"]["poles"])
     fig = F.observer_figure(obs)
     assert fig.svg.count('class="mk-x"') == sum(len(p) for p in per_vertex)
     assert fig.svg.count('class="mk-dot"') == n_random
@@ -147,16 +147,20 @@ def test_observer_figure_accepts_vertex_entries_and_pole_lists(full):
     assert F.observer_figure(flat).svg.count('class="mk-x"') == len(per_vertex[0])
 
 
-@pytest.mark.parametrize("index", range(len(TABLE_C1)))
-def test_cross_correlation_uses_its_own_lags(full, index):
-    res = full["models"]["models"][index]["residuals"]
+@pytest.mark.parametrize("two_sided", [True, False])
+def test_cross_correlation_uses_its_own_lags(full, two_sided):
+    res = full["models"]["models"][0]["residuals"]
+    if not two_sided:
+        # the brief's form: one-sided cross-correlation on the autocorrelation lags
+        res["cross_correlation"] = res["cross_correlation"][25:]
+        del res["cross_lags"]
     fig = F.residuals_figure(res, key="r", name="m")
-    stems = fig.svg.count('<line x1=')
+    stems = fig.svg.count("<line x1=")
     assert stems == len(res["autocorrelation"]) + len(res["cross_correlation"])
     lags = res.get("cross_lags", res["lags"])
     assert len(lags) == len(res["cross_correlation"])
     # two-sided lags put a negative tick on the second panel's axis
-    assert ('text-anchor="middle">-' in fig.svg) == (min(lags) < 0)
+    assert ('text-anchor="middle">-' in fig.svg) == two_sided
 
 
 def test_validation_figures_one_per_scenario_with_limits(full):
@@ -215,3 +219,12 @@ def test_recording_figure_reads_the_stored_trace(full):
     # 1200 stored samples, decimated to at most 2 points per pixel column of the plot
     assert 100 < len(ys) <= 2 * 760
     assert_allclose(len(m["trace"]["t"]), 1200)
+
+
+def test_random_points_may_be_grouped_per_point(full):
+    # tolerated alternative: one list of poles per random point
+    syn = full["synthesis"]
+    flat = syn["certification"]["random_points"]["poles"]
+    syn["certification"]["random_points"]["poles"] = [flat[k:k + 3]
+                                                      for k in range(0, len(flat), 3)]
+    assert F.region_figure(syn).svg.count('class="mk-dot"') == len(flat)

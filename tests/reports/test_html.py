@@ -329,3 +329,15 @@ def test_title_and_folder_shown_for_a_staging_folder(tmp_path, full):
     del full["gains"]["provenance"]["config"]["name"]
     run = write_run(tmp_path / "plain-run", full)
     assert "<title>Design report — plain-run</title>" in render_report(run).read_text("utf-8")
+
+
+@pytest.mark.parametrize("kind", list(ARTIFACT_FILES))
+def test_fixture_follows_the_shipped_artifact_schemas(full, kind):
+    # the fixture is the report's contract with the pipeline: it must be a valid artifact
+    from designer.artifacts import schema, validate
+
+    try:
+        schema(kind)
+    except KeyError:
+        pytest.skip(f"no JSON Schema shipped for {kind!r}")
+    validate(full[kind], kind, source=f"fixture {kind}.json")
