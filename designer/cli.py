@@ -55,6 +55,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nb-max", type=int, default=10)
     p.add_argument("--nk-max", type=int, default=3)
     p.add_argument("--criterion", default="bic", choices=("bic", "aic", "validation"))
+    p.add_argument("--estimator", default="ls", choices=("ls", "iv"),
+                   help="least squares, or instrumental variables (robust to white sensor noise)")
     p.add_argument("--operating-point", default="offset", choices=("offset", "mean", "linear", "none"),
                    help="how the operating point is handled (default: offset, estimated jointly)")
     p.add_argument("--validation", action="append", default=[], metavar="REC",
@@ -100,6 +102,7 @@ def _cmd_identify(args) -> int:
                      output_col=args.output_col, dt=args.dt),
         orders=(args.na, args.nb, args.nk),
         options=dict(operating_point=args.operating_point, criterion=args.criterion,
+                     estimator=args.estimator,
                      na_max=args.na_max, nb_max=args.nb_max, nk_max=args.nk_max,
                      prewarp=args.prewarp),
     )

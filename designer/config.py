@@ -42,6 +42,8 @@ REFERENCE: list[tuple[str, str, Any, str, str]] = [
     ("identification.criterion", "str", "bic", "bic|aic|validation", "order-selection criterion"),
     ("identification.operating_point", "str", "offset", "offset|mean|linear|none",
      "operating-point handling (offset = constant estimated jointly)"),
+    ("identification.estimator", "str", "ls", "ls|iv",
+     "least squares, or instrumental variables (consistent under white sensor noise)"),
     ("identification.prewarp", "float", None, ">0", "Tustin prewarp frequency, rad/s"),
     ("polytope.rho", "float", 0.1, ">0", "control-effort weight in z2 = [x; rho u], 1/V"),
     ("polytope.state_weight", "float", 1.0, ">0", "state weight in z2"),

@@ -258,7 +258,8 @@ def _identify(cfg: DesignConfig):
                      output_col=cfg.get("columns.output"), dt=cfg.get("columns.dt")),
         orders=tuple(cfg.get(f"identification.{k}") for k in ("na", "nb", "nk")),
         options={k: cfg.get(f"identification.{k}") for k in
-                 ("operating_point", "criterion", "na_max", "nb_max", "nk_max", "prewarp")},
+                 ("operating_point", "estimator", "criterion", "na_max", "nb_max", "nk_max",
+                  "prewarp")},
     )
     return models, notes
 

@@ -17,13 +17,16 @@ over the data and an order search costs the same pass plus tiny dense solves.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .errors import IdentificationError
 
-__all__ = ["ArxModel", "LaggedProducts", "fit_arx", "PE_TOL"]
+__all__ = ["ArxModel", "LaggedProducts", "fit_arx", "fit_arx_iv", "ESTIMATORS", "PE_TOL"]
+
+#: ARX estimators: least squares, and instrumental variables (consistent under output noise).
+ESTIMATORS = ("ls", "iv")
 
 #: Relative eigenvalue of the (scaled) input-lag Gram block below which the input is
 #: declared not persistently exciting for the requested number of input lags.
@@ -75,6 +78,7 @@ class ArxModel:
     n_samples: int = 0
     loss: float = 0.0
     estimate_offset: bool = False
+    estimator: str = "ls"
 
     @property
     def n_params(self) -> int:
@@ -102,6 +106,7 @@ class ArxModel:
             "offset": self.offset,
             "offset_std": self.offset_std,
             "estimate_offset": self.estimate_offset,
+            "estimator": self.estimator,
             "noise_variance": self.noise_variance,
             "n_samples": self.n_samples,
         }
@@ -364,3 +369,62 @@ def fit_arx(
     sigma2 = loss / max(n_eq - p, 1)
     cov = sigma2 * np.linalg.inv(R)
     return _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, loss, sigma2)
+
+
+def fit_arx_iv(
+    u,
+    y,
+    *,
+    na: int,
+    nb: int,
+    nk: int,
+    dt: float,
+    estimate_offset: bool = False,
+    iterations: int = 3,
+) -> ArxModel:
+    """Instrumental-variable ARX estimate, consistent when the noise is not equation error.
+
+    Least squares is biased when the output carries white sensor noise (the regressors
+    ``y(k−i)`` are then correlated with the equation error). The IV estimate replaces them, as
+    instruments, by the noise-free simulated output ``x = B(q)/A(q) u`` of the current model
+    (Söderström & Stoica, *System Identification*, ch. 8): start from least squares, then
+    ``iterations`` refinements ``θ = (ZᵀΦ)⁻¹ Zᵀy``. Standard errors from the IV covariance
+    ``σ² (ZᵀΦ)⁻¹ ZᵀZ (ZᵀΦ)⁻ᵀ`` (white-noise approximation).
+
+    Parameters are those of :func:`fit_arx`; ``iterations >= 1``.
+    """
+    from scipy.signal import lfilter
+
+    if iterations < 1:
+        raise IdentificationError(f"iterations must be >= 1, got {iterations}")
+    model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
+    u = np.asarray(u, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    k0 = max(na, nk + nb - 1)
+    Phi, target = _regressor(u, y, na, nb, nk, k0, estimate_offset)
+    p = Phi.shape[1]
+    for _ in range(iterations):
+        with np.errstate(over="ignore", invalid="ignore"):
+            x = lfilter(model.B_poly, model.A_poly, u)
+            if estimate_offset:
+                x = x + lfilter([1.0], model.A_poly, np.full(u.size, model.offset))
+        if not np.all(np.isfinite(x)):
+            raise IdentificationError(
+                f"instrumental variables: the model simulated from na={na}, nb={nb}, nk={nk} "
+                "diverges, so it cannot provide instruments; use the least-squares estimator")
+        Z, _ = _regressor(u, x, na, nb, nk, k0, estimate_offset)
+        ZtPhi = Z.T @ Phi
+        try:
+            theta = np.linalg.solve(ZtPhi, Z.T @ target)
+        except np.linalg.LinAlgError:
+            raise IdentificationError("instrumental variables: singular instrument matrix") from None
+        resid = target - Phi @ theta
+        loss = float(resid @ resid)
+        sigma2 = loss / max(target.size - p, 1)
+        inv = np.linalg.inv(ZtPhi)
+        cov = sigma2 * inv @ (Z.T @ Z) @ inv.T
+        # _regressor uses -y columns: theta[:na] is +a; _assemble expects the +y convention
+        theta_g = theta.copy()
+        theta_g[:na] *= -1.0
+        model = _assemble(theta_g, cov, na, nb, nk, dt, estimate_offset, target.size, loss, sigma2)
+    return replace(model, estimator="iv")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .arx import ArxModel, fit_arx
+from .arx import ESTIMATORS, ArxModel, fit_arx, fit_arx_iv
 from .continuous import ModelAnalysis, analyze, arx_to_discrete_tf, controllable_canonical, tustin_d2c
 from .errors import ConfigError, DesignerWarning
 from .operating_point import OperatingPoint, estimate_operating_point
@@ -149,6 +149,7 @@ def identify(
     nb: int | None = None,
     nk: int | None = None,
     operating_point: str = "offset",
+    estimator: str = "ls",
     criterion: str = "bic",
     na_max: int = 10,
     nb_max: int = 10,
@@ -169,6 +170,10 @@ def identify(
     operating_point : {"offset", "mean", "linear", "none"}
         See :mod:`identification.operating_point`; ``"offset"`` (joint constant) is the
         default because it does not bias near-integrating plants.
+    estimator : {"ls", "iv"}
+        Least squares, or instrumental variables (:func:`~identification.arx.fit_arx_iv`),
+        which stays consistent when the output carries white sensor noise. The order search
+        always ranks structures by least squares; the selected one is refitted by IV.
     criterion : {"bic", "aic", "validation"}
         Order-selection criterion (``"validation"`` needs ``validation``).
     na_max, nb_max, nk_max : int
@@ -183,6 +188,8 @@ def identify(
     fixed = [v is not None for v in (na, nb, nk)]
     if any(fixed) and not all(fixed):
         raise ConfigError("give all three of na, nb, nk to fix the ARX structure, or none of them")
+    if estimator not in ESTIMATORS:
+        raise ConfigError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
     notes: list[str] = []
     op = estimate_operating_point(recording.time, recording.u, recording.y, method=operating_point)
     u, y = op.remove(recording.time, recording.u, recording.y)
@@ -211,6 +218,9 @@ def identify(
                 f"selected order (na={model.na}, nb={model.nb}, nk={model.nk}) lies on the "
                 "edge of the search grid; widen the grid"
             )
+    if estimator == "iv":
+        model = fit_arx_iv(u, y, na=model.na, nb=model.nb, nk=model.nk, dt=recording.dt,
+                           estimate_offset=op.estimates_offset)
     est = validate_model(model, u, y, steps=prediction_steps)
     val = None if val_data is None else validate_model(model, *val_data, steps=prediction_steps)
     disc = arx_to_discrete_tf(model.a, model.b, model.nk, model.dt)
