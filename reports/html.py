@@ -354,6 +354,40 @@ def _residual_rows(res: Mapping) -> list[list[Any]]:
              _ok(r.get("cross_correlation_ok")), r.get("bound")]]
 
 
+ORDER_ROWS_SHOWN = 10
+
+
+def _fixed(x: Any, decimals: int = 1) -> str:
+    v = _num(x)
+    return "—" if v is None else f"{v:.{decimals}f}"
+
+
+def _order_table(osel: Mapping) -> Html:
+    """Order-search candidates (best first): criteria, their distance to the best, fit."""
+    sel = _d(osel.get("selected"))
+    crit = str(osel.get("criterion") or "").lower()
+    cands = [_d(c) for c in _l(osel.get("candidates"))[:30]]
+    best = {k: min((v for v in (_num(c.get(k)) for c in cands) if v is not None),
+                   default=None) for k in ("aic", "bic")}
+    rows = []
+    for c in cands:
+        chosen = bool(sel) and all(c.get(k) == sel.get(k) for k in ("na", "nb", "nk"))
+        v = _num(c.get(crit)) if crit in ("aic", "bic") else None
+        delta = "—" if v is None or best.get(crit) is None else f"{v - best[crit]:.1f}"
+        rows.append([Html("<b>✓</b>") if chosen else "", c.get("na"), c.get("nb"), c.get("nk"),
+                     _fixed(c.get("aic")), _fixed(c.get("bic")), delta, c.get("fit_percent")])
+    headers = ["selected", "na", "nb", "nk", "AIC", "BIC",
+               f"Δ{crit.upper()}" if crit in ("aic", "bic") else "Δ", "fit [%]"]
+    n_struct = osel.get("n_structures")
+    cap = (f"Order search ({crit.upper() or '?'}, best first"
+           + (f", {n_struct} structures tried" if n_struct is not None else "") + ")")
+    out = _table(headers, rows[:ORDER_ROWS_SHOWN], caption=cap)
+    if len(rows) > ORDER_ROWS_SHOWN:
+        out = Html(out + f"<details><summary>All {len(rows)} stored candidates</summary>"
+                   + _table(headers, rows) + "</details>")
+    return out
+
+
 def _section_identification(art: Mapping) -> Html:
     models = _models(art)
     if not models:
@@ -380,16 +414,7 @@ def _section_identification(art: Mapping) -> Html:
         parts.append(_table(["quantity", "value"], rows, cls="kv"))
         osel = m.get("order_selection")
         if isinstance(osel, Mapping):
-            sel = _d(osel.get("selected"))
-            crit = str(osel.get("criterion") or "")
-            crows = []
-            for c in _l(osel.get("candidates"))[:30]:
-                c = _d(c)
-                chosen = all(c.get(k) == sel.get(k) for k in ("na", "nb", "nk")) and sel
-                crows.append([Html("<b>✓</b>") if chosen else "", c.get("na"), c.get("nb"),
-                              c.get("nk"), c.get("aic"), c.get("bic"), c.get("fit_percent")])
-            parts.append(_table(["selected", "na", "nb", "nk", "AIC", "BIC", "fit [%]"], crows,
-                                caption=f"Order search ({crit}, best first)"))
+            parts.append(_order_table(osel))
         else:
             parts.append(_missing("Order fixed by the user (no order search stored)."))
         rrows = _residual_rows(m.get("residuals"))

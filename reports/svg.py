@@ -2,8 +2,8 @@
 
 The report needs line plots, stem plots, scatter plots on the complex plane and shaded
 regions, all rendered inline in one HTML file. Writing the SVG directly keeps the report
-fast (no matplotlib import, about 1 s saved on a cold start), small (no embedded glyphs)
-and deterministic (the same artifacts give byte-identical output).
+light (no plotting library to import, no embedded glyphs: text uses the page's font) and
+deterministic (the same artifacts give byte-identical output).
 
 A :class:`Panel` collects artists in *data* coordinates; :func:`render_svg` stacks one or
 more panels vertically into one ``<svg>`` element and maps data to pixels with the affine

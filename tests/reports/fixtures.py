@@ -68,8 +68,8 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
     mag = np.abs(np.squeeze(resp.complex))
     phase = np.degrees(np.unwrap(np.angle(np.squeeze(resp.complex))))
     cands = []
-    for na in range(1, 5):
-        for nb in range(1, 3):
+    for na in range(1, 7):
+        for nb in range(1, 6):
             cands.append({"na": na, "nb": nb, "nk": 0, "aic": float(-4000 + 300 / na + 20 * nb),
                           "bic": float(-3980 + 300 / na + 25 * nb),
                           "fit_percent": float(60 + 8 * min(na, 3))})

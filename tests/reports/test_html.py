@@ -341,3 +341,19 @@ def test_fixture_follows_the_shipped_artifact_schemas(full, kind):
     except KeyError:
         pytest.skip(f"no JSON Schema shipped for {kind!r}")
     validate(full[kind], kind, source=f"fixture {kind}.json")
+
+
+def test_order_search_table_marks_the_selection_and_the_criterion_distance(full):
+    m = full["models"]["models"][0]
+    osel = m["order_selection"]
+    c = _parse(build_report({"models": {"models": [m]}}))
+    tables = [t["rows"] for t in c.tables if t["rows"] and t["rows"][0][:2] == ["selected", "na"]]
+    shown, every = tables  # the first rows, then all of them inside <details>
+    assert len(shown) - 1 == 10 and len(every) - 1 == len(osel["candidates"])
+    crit = osel["criterion"]
+    ref = np.array([cand[crit] for cand in osel["candidates"]])
+    assert every[0][6] == f"Δ{crit.upper()}"
+    assert [float(r[6]) for r in every[1:]] == pytest.approx(ref - ref.min(), abs=0.051)
+    marked = [r[1:4] for r in every[1:] if r[0] == "✓"]
+    sel = osel["selected"]
+    assert marked == [[str(sel["na"]), str(sel["nb"]), str(sel["nk"])]]
