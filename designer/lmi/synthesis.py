@@ -329,12 +329,14 @@ class SynthesisProblem:
         if solve_time is None:
             solve_time = wall
         status = self.problem.status if error is None else "solver_error"
+        comp = getattr(self.problem, "compilation_time", None) if error is None else None
         out = {
             "status": status,
             "error": error,
             "solve_time_s": float(solve_time),
             "wall_time_s": float(wall),
-            "compile_time_s": float(max(wall - solve_time, 0.0)),
+            # cvxpy canonicalization (full on the first solve, parameter update afterwards)
+            "compile_time_s": float(comp if comp is not None else max(wall - solve_time, 0.0)),
         }
         if error is None and status in cp.settings.SOLUTION_PRESENT and self.X.value is not None:
             X = np.asarray(self.X.value, dtype=float)
@@ -378,14 +380,18 @@ class SynthesisProblem:
             nw = v.B1.shape[1]
             W = np.block([[AX + AX.T, v.B1], [v.B1.T, -np.eye(nw)]])
             W = 0.5 * (W + W.T)
-            out["lyap_max_eig"] = max(out["lyap_max_eig"], float(np.max(np.linalg.eigvalsh(W))))
+            if self.h2 or (self.hinf and self.form == "squared"):
+                lw = float(np.max(np.linalg.eigvalsh(W)))
+                out["lyap_max_eig"] = max(out["lyap_max_eig"], lw)
             if self.hinf:
                 Z = np.hstack([v.C1 @ Xs + v.D12 @ Y, v.D11])
                 if self.form == "squared":
                     G = -Z @ np.linalg.solve(W, Z.T)
                     gs.append(float(np.max(np.linalg.eigvalsh(0.5 * (G + G.T)))))
                 else:
-                    gs.append(_linear_hinf_level(AX, v.B1, Z, v.D11.shape[0]))
+                    level, lam = _linear_hinf_level(AX, v.B1, Z, v.D11.shape[0])
+                    gs.append(level)
+                    out["lyap_max_eig"] = max(out["lyap_max_eig"], lam)
             if self.h2:
                 Ccl = v.C2 + v.D22 @ K
                 h2s.append(float(np.trace(Ccl @ Xs @ Ccl.T)))
@@ -397,8 +403,10 @@ class SynthesisProblem:
         return out
 
 
-def _linear_hinf_level(AX, B1, Z, p1, *, rtol=1e-12) -> float:
-    """Smallest γ with [[Φ, B1, ·], [B1ᵀ, −γI, D11ᵀ], [Z₁, D11, −γI]] ≺ 0 (monotone; bisection)."""
+def _linear_hinf_level(AX, B1, Z, p1, *, rtol=1e-12) -> tuple[float, float]:
+    """Smallest γ with [[Φ, B1, ·], [B1ᵀ, −γI, D11ᵀ], [Z₁, D11, −γI]] ≺ 0 (monotone; bisection).
+
+    Returns ``(γ, λmax of the LMI at γ)`` (the latter < 0 when γ is finite)."""
     n, nw = AX.shape[0], B1.shape[1]
     CX, D11 = Z[:, :n], Z[:, n:]
 
@@ -412,7 +420,7 @@ def _linear_hinf_level(AX, B1, Z, p1, *, rtol=1e-12) -> float:
         hi *= 2.0
         k += 1
     if lam(hi) >= 0:
-        return float("inf")
+        return float("inf"), lam(hi)
     lo = 0.0
     for _ in range(200):
         if hi - lo <= rtol * hi:
@@ -422,7 +430,7 @@ def _linear_hinf_level(AX, B1, Z, p1, *, rtol=1e-12) -> float:
             hi = mid
         else:
             lo = mid
-    return hi
+    return hi, lam(hi)
 
 
 # ---------------------------------------------------------------------------------------
@@ -564,6 +572,7 @@ def synthesize_polytope(
     certify_points: int = 200,
     seed: int = 0,
     diagnose: bool = True,
+    fallback: str | None = "SCS",
     warnings_list=None,
 ) -> SynthesisResult:
     """Mixed H2/H∞ state feedback with pole region on a :class:`Polytope` (see module doc).
@@ -583,6 +592,9 @@ def synthesize_polytope(
         Random convex combinations checked (≤ 300).
     diagnose : bool
         On infeasibility, locate the infeasible constraint family and suggest a relaxation.
+    fallback : str or None
+        Solver retried (with its own tolerance and margin) when ``solver`` raises an error
+        instead of returning a status; the retry is reported in ``solver`` and ``warnings``.
     """
     region = Region.from_spec(None) if region is None else region
     objective = Objective(h2_weight=1.0 if polytope.has_h2 else 0.0) if objective is None else objective
@@ -607,6 +619,27 @@ def synthesize_polytope(
     }
     if raw.get("error"):
         solver_info["error"] = raw["error"]
+        fb = None if fallback is None else str(fallback).upper()
+        if fb and fb != solver and margin is None:
+            import cvxpy as cp
+
+            if fb in cp.installed_solvers():
+                eps_fb = MARGIN_FACTOR * SOLVER_TOLERANCES.get(fb, 1e-6)
+                prob = SynthesisProblem.for_design(sp, region, objective, margin=eps_fb)
+                raw = prob.solve(region, objective, solver=fb)
+                warns.append(
+                    f"solver {solver} failed ({solver_info['error']}); retried with {fb}, "
+                    f"which returned {raw['status']!r}"
+                )
+                solver_info.update(
+                    name=fb,
+                    status=raw["status"],
+                    solve_time_s=raw["solve_time_s"],
+                    margin=eps_fb,
+                    tolerance=SOLVER_TOLERANCES.get(fb),
+                    fallback_from=solver,
+                )
+                solver, eps = fb, eps_fb
     if "X" not in raw:
         status = "infeasible" if raw["status"] in ("infeasible", "infeasible_inaccurate") else "solver_error"
         diag = {}
