@@ -15,6 +15,9 @@ _LAZY = {
     "SynthesisResult": "designer.lmi.synthesis",
     "Polytope": "designer.lmi.polytope",
     "Region": "designer.lmi.regions",
+    "synthesize_observer": "designer.lmi.synthesis",
+    "ObserverResult": "designer.lmi.synthesis",
+    "load_plant_spec": "designer.lmi.synthesis",
     # observers and control laws (designer/control)
     "StateDisturbanceObserver": "designer.control.observers",
     "DriftObserver": "designer.control.observers",
