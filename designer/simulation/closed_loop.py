@@ -21,10 +21,11 @@ import control
 import numpy as np
 
 from designer.runtime import Controller
-from designer.simulation.plants import zoh
+from designer.simulation.plants import zoh_batch
 from identification.errors import ConfigError, DimensionError
 
-__all__ = ["Response", "simulate_lti_batch", "discretize_plants", "simulate", "LoopResponse"]
+__all__ = ["Response", "simulate_lti_batch", "discretize_plants", "simulate", "LoopResponse",
+           "simulate_smooth_twisting_lti"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,10 @@ class Response:
     kind : str
     dt : float
     decimate : int
+    x : ndarray (S, N', n) or None
+        Plant state at the stored samples (``record_states=True``).
+    observer : ndarray (S, N', nz) or None
+        Controller (observer) state used for u at the stored samples (``record_states``).
     """
 
     t: np.ndarray
@@ -60,6 +65,8 @@ class Response:
     kind: str
     dt: float
     decimate: int
+    x: np.ndarray | None = None
+    observer: np.ndarray | None = None
 
     @property
     def diverged(self) -> np.ndarray:
@@ -96,12 +103,9 @@ def discretize_plants(plants, dt):
     """ZOH-discretize a batch: returns ``Ad (S,n,n), Bd (S,n), C (S,n), D (S,)``."""
     A, B, C, D = _plant_arrays(plants)
     S, n = A.shape[0], A.shape[1]
-    Ad = np.empty((S, n, n))
-    Bd = np.empty((S, n))
-    for s in range(S):
-        a, b = zoh(A[s], B[s], dt)
-        Ad[s], Bd[s] = a, b[:, 0]
-    return Ad, Bd, np.ascontiguousarray(C.reshape(S, n)), np.ascontiguousarray(D.reshape(S))
+    Ad, Bd = zoh_batch(A, B, dt)
+    return (np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, :, 0]),
+            np.ascontiguousarray(C.reshape(S, n)), np.ascontiguousarray(D.reshape(S)))
 
 
 def _rows(x, S, N, name):
@@ -120,7 +124,8 @@ def _rows(x, S, N, name):
 def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
                        t_final: float, output_disturbance=None, input_disturbance=None,
                        reference=None, noise_std: float = 0.0, noise=None, seed: int = 0,
-                       substeps: int | None = None, x0=None, decimate: int = 1) -> Response:
+                       substeps: int | None = None, x0=None, decimate: int = 1,
+                       record_states: bool = False) -> Response:
     """Simulate S LTI plants in closed loop with the deployable controller (compiled).
 
     Parameters
@@ -146,6 +151,8 @@ def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
         Initial plant states.
     decimate : int
         Store every ``decimate``-th sample (statistics are full rate).
+    record_states : bool
+        Also store the plant and observer states (``Response.x``, ``Response.observer``).
 
     Returns
     -------
@@ -187,19 +194,22 @@ def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
     stats = np.empty((S, kernels.N_STATS))
     p = ctrl.params
     z0 = ctrl.state * 0.0
+    XR = np.empty((S, Nd, n)) if record_states else np.empty((0, 1, 1))
+    ZR = np.empty((S, Nd, z0.size)) if record_states else np.empty((0, 1, 1))
     if kind == "rfl":
         kernels.rfl_batch(Ad, Bd, C, D, X0, dout, din, ref, nz, float(noise_std), int(seed),
                           float(dt), decimate, p["T"], p["c"], p["g"], p["h"], p["substeps"],
                           p["r"], p["k"], p["inv_b0"], ctrl.u_min, ctrl.u_max, z0,
-                          Y, YM, U, E, stats)
+                          Y, YM, U, E, stats, XR, ZR)
     else:
         kernels.lmi_batch(Ad, Bd, C, D, X0, dout, din, ref, nz, float(noise_std), int(seed),
                           float(dt), decimate, p["Phi"], p["Gamma"], p["K"], ctrl.u_min,
-                          ctrl.u_max, z0, Y, YM, U, E, stats)
+                          ctrl.u_max, z0, Y, YM, U, E, stats, XR, ZR)
     t = np.arange(Nd) * dt * decimate
     return Response(t=t, y=Y, y_meas=YM, u=U, e=E,
                     stats={name: stats[:, i].copy() for i, name in enumerate(kernels.STAT_NAMES)},
-                    kind=kind, dt=float(dt), decimate=decimate)
+                    kind=kind, dt=float(dt), decimate=decimate,
+                    x=XR if record_states else None, observer=ZR if record_states else None)
 
 
 @dataclass(frozen=True)
@@ -306,3 +316,51 @@ def simulate(plant, controller, *, dt: float, t_final: float, reference=None,
         plant.advance(u + din[k], dt, t[k])
         u_prev = u
     return LoopResponse(t=t, y=Y, y_meas=YM, r=R, u=U, e=Y[:, 0] - R[:, 0], x=X, log=logs)
+
+
+def simulate_smooth_twisting_lti(plant, controller, *, dt: float, t_final: float,
+                                 reference) -> LoopResponse:
+    """Compiled loop of :class:`~designer.control.laws.SmoothTwistingController` on a
+    (piecewise) LTI plant with two measured outputs ``[y, y']`` (e.g. the DC motor's speed
+    and acceleration, :func:`~designer.simulation.plants.dc_motor`).
+
+    The arithmetic is the controller's (observer kernel compiled from
+    :mod:`designer.runtime`, eq. 3.3.5 law), the plant is advanced exactly (ZOH); same
+    timing as :func:`simulate`. ``log["f_hat"]`` holds the drift estimate and
+    ``log["sigma1_hat"]`` the estimate of σ1 at each sample.
+
+    Parameters
+    ----------
+    plant : designer.simulation.plants.LTIPlant
+        Its ``schedule`` (parameter changes) is honoured; outputs 0 and 1 must be y, y'.
+    controller : SmoothTwistingController
+    reference : array (N, 2) or callable t -> (r, r')
+        Reference and its derivative at the samples.
+    """
+    from designer.simulation import kernels
+
+    N = int(round(t_final / dt))
+    t = np.arange(N) * dt
+    if callable(reference):
+        R = np.array([np.asarray(reference(tk), dtype=float)[:2] for tk in t])
+    else:
+        R = np.ascontiguousarray(np.asarray(reference, dtype=float).reshape(N, 2))
+    segs = plant.segments
+    starts = np.array([0] + [int(np.ceil(t0 / dt - 1e-9)) for t0, _ in segs[1:]], dtype=np.int64)
+    Ads, Bds = zoh_batch(np.array([np.asarray(s.A, float) for _, s in segs]),
+                         np.array([np.asarray(s.B, float) for _, s in segs]), dt)
+    Ads, Bds = np.ascontiguousarray(Ads), np.ascontiguousarray(Bds[:, :, 0])
+    Cs = np.array([np.asarray(s.C, dtype=float)[:2] for _, s in segs])
+    obs = controller.observer
+    n = plant.x0.size
+    X = np.empty((N, n))
+    U = np.empty(N)
+    Z = np.empty((N, obs.order + 1))
+    kernels.sosm_lti_loop(Ads, Bds, starts, Cs, plant.x0.astype(float), R,
+                          float(dt), obs._T, obs._c, obs._g, obs._h, obs.substeps,
+                          controller.b, controller.k1, controller.k2, controller.p,
+                          max(controller.u_min, -1e300), min(controller.u_max, 1e300), X, U, Z)
+    seg_of = np.searchsorted(starts, np.arange(N), side="right") - 1
+    Y = np.einsum("kij,kj->ki", Cs[seg_of], X)
+    return LoopResponse(t=t, y=Y, y_meas=Y.copy(), r=R, u=U, e=Y[:, 0] - R[:, 0], x=X,
+                        log={"f_hat": Z[:, 1].copy(), "sigma1_hat": Z[:, 0].copy()})

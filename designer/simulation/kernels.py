@@ -88,11 +88,13 @@ def _accumulate(st, e, u, u_prev, k, dt, u_min, u_max):
 @numba.njit(parallel=True, cache=True)
 def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
               T, c, g, h, substeps, r, k, inv_b0, u_min, u_max, z0,
-              Y, YM, U, E, stats):
+              Y, YM, U, E, stats, XR, ZR):
     """Closed loop of S LTI plants with the RFL runtime kernel; fills Y, YM, U, E, stats.
 
     ``dout``, ``din``, ``ref`` are (S, N) (zero-stride broadcasts are fine); ``noise`` is
-    (S, N) or (0, N) (then ``noise_std`` > 0 draws from numba's generator).
+    (S, N) or (0, N) (then ``noise_std`` > 0 draws from numba's generator). ``XR`` (S, N', n)
+    and ``ZR`` (S, N', nz) receive the plant and observer states at the stored samples
+    (before the update) unless their first dimension is 0.
     """
     S = Ad.shape[0]
     n = Ad.shape[1]
@@ -104,6 +106,8 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
         x = x0[s].copy()
         xn = np.zeros(n)
         z = z0.copy()
+        nz = z.shape[0]
+        zprev = np.zeros(nz)
         st = np.zeros(stats.shape[1])
         u_prev = 0.0
         for kk in range(N):
@@ -115,6 +119,9 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
             else:
                 ym = y
             rk = ref[s, kk]
+            if XR.shape[0] > 0:
+                for i in range(nz):
+                    zprev[i] = z[i]
             u = rfl_step(z, ym - rk, T, c, g, h, substeps, r, k, inv_b0, u_min, u_max)
             e = y - rk
             _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
@@ -124,6 +131,11 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
                 YM[s, j] = ym
                 U[s, j] = u
                 E[s, j] = e
+                if XR.shape[0] > 0:
+                    for i in range(n):
+                        XR[s, j, i] = x[i]
+                    for i in range(nz):
+                        ZR[s, j, i] = zprev[i]
             _plant_step(Ad[s], Bd[s], x, xn, u + din[s, kk], n)
             u_prev = u
         st[6] /= N
@@ -134,7 +146,7 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
 @numba.njit(parallel=True, cache=True)
 def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
               Phi, Gamma, K, u_min, u_max, z0,
-              Y, YM, U, E, stats):
+              Y, YM, U, E, stats, XR, ZR):
     """Closed loop of S LTI plants with the LMI (linear observer) runtime kernel."""
     S = Ad.shape[0]
     n = Ad.shape[1]
@@ -146,7 +158,9 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
         x = x0[s].copy()
         xn = np.zeros(n)
         z = z0.copy()
-        work = np.zeros(z.shape[0])
+        nz = z.shape[0]
+        zprev = np.zeros(nz)
+        work = np.zeros(nz)
         st = np.zeros(stats.shape[1])
         u_prev = 0.0
         for kk in range(N):
@@ -158,6 +172,9 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
             else:
                 ym = y
             rk = ref[s, kk]
+            if XR.shape[0] > 0:
+                for i in range(nz):
+                    zprev[i] = z[i]
             u = lmi_step(z, ym - rk, Phi, Gamma, K, u_min, u_max, work)
             e = y - rk
             _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
@@ -167,9 +184,60 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
                 YM[s, j] = ym
                 U[s, j] = u
                 E[s, j] = e
+                if XR.shape[0] > 0:
+                    for i in range(n):
+                        XR[s, j, i] = x[i]
+                    for i in range(nz):
+                        ZR[s, j, i] = zprev[i]
             _plant_step(Ad[s], Bd[s], x, xn, u + din[s, kk], n)
             u_prev = u
         st[6] /= N
         for i in range(st.shape[0]):
             stats[s, i] = st[i]
 
+
+
+@numba.njit(cache=True)
+def sosm_lti_loop(Ads, Bds, seg_start, C, x0, R, dt, T, c, g, h, substeps, b, k1, k2, p,
+                  u_min, u_max, X, U, Z):
+    """Smooth real twisting (eq. 3.3.5) + drift observer on a piecewise-LTI plant.
+
+    Outputs ``C[j, 0] x`` (σ0 + r0) and ``C[j, 1] x`` (σ1 + r1) are measured (D = 0);
+    segment j (``Ads[j], Bds[j], C[j]``) applies from sample ``seg_start[j]`` on. Fills X (N, n), U (N,),
+    Z (N, m+1) (observer state at each sample, before its update).
+    """
+    N = R.shape[0]
+    n = x0.shape[0]
+    x = x0.copy()
+    xn = np.zeros(n)
+    z = np.zeros(T.shape[0])
+    seg = 0
+    e0 = (p - 2.0) / p
+    e1 = (p - 2.0) / (p - 1.0)
+    for kk in range(N):
+        while seg + 1 < seg_start.shape[0] and kk >= seg_start[seg + 1]:
+            seg += 1
+        y0 = 0.0
+        y1 = 0.0
+        for i in range(n):
+            y0 += C[seg, 0, i] * x[i]
+            y1 += C[seg, 1, i] * x[i]
+        s0 = y0 - R[kk, 0]
+        s1 = y1 - R[kk, 1]
+        v = 0.0
+        if s0 != 0.0:
+            v -= k1 * abs(s0) ** e0 * (1.0 if s0 > 0 else -1.0)
+        if z[0] != 0.0:
+            v -= k2 * abs(z[0]) ** e1 * (1.0 if z[0] > 0 else -1.0)
+        u = (v - z[1]) / b
+        if u > u_max:
+            u = u_max
+        elif u < u_min:
+            u = u_min
+        for i in range(n):
+            X[kk, i] = x[i]
+        for i in range(z.shape[0]):
+            Z[kk, i] = z[i]
+        U[kk] = u
+        hosm_advance(z, s1, u, T, c, g, h, substeps)
+        _plant_step(Ads[seg], Bds[seg], x, xn, u, n)

@@ -33,6 +33,24 @@ def test_dc_motor_dc_gain_closed_form(p):
     assert g[1] == pytest.approx(0.0, abs=1e-9)  # no steady acceleration
 
 
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 50.0])
+def test_zoh_batch_matches_scipy(scale):
+    from scipy.linalg import expm as scipy_expm
+
+    from designer.simulation.plants import zoh_batch
+
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(6, 3, 3)) * scale
+    B = rng.normal(size=(6, 3, 1))
+    Ad, Bd = zoh_batch(A, B, 0.1)
+    for s in range(6):
+        big = np.zeros((4, 4))
+        big[:3, :3], big[:3, 3:] = A[s] * 0.1, B[s] * 0.1
+        E = scipy_expm(big)
+        np.testing.assert_allclose(Ad[s], E[:3, :3], rtol=1e-10, atol=1e-12 * np.abs(E).max())
+        np.testing.assert_allclose(Bd[s], E[:3, 3:], rtol=1e-10, atol=1e-12 * np.abs(E).max())
+
+
 def test_lti_plant_matches_python_control_forced_response():
     sys = dc_motor(MS150_TABLE_3_2)
     dt = 1e-3
