@@ -79,8 +79,13 @@ __all__ = [
 
 #: Observer discretization schemes understood by :func:`hosm_matrices`.
 DISCRETIZATIONS = ("taylor", "euler")
-#: Default scheme (chosen by ``benchmarks/bench_observers.py``: lower estimation error than
-#: explicit Euler at every dt and noise level tried, at the same cost per step).
+#: Default scheme, chosen by ``benchmarks/bench_observers.py`` (dt 1–20 ms, noise 0–1e-2):
+#: at the same cost per step, for r >= 2 ``"taylor"`` estimates ξ̂_r (used by the law)
+#: 2–6000x more accurately than explicit Euler without noise (median 8x for m = r = 2, 260x
+#: for m = 3, r = 2: Euler lags by ~dt) and equally with noise; for r = 1 it estimates f̂
+#: 1.55x better (median; ξ̂_1 is the output itself, both errors < 1e-5 of it), for r = m f̂
+#: is within 3 %. Sub-steps with the measurement held make the estimates 1.7–2.8x worse
+#: (they lag), hence the default of 1.
 DEFAULT_DISCRETIZATION = "taylor"
 DEFAULT_U_MIN = -10.0
 DEFAULT_U_MAX = 10.0
@@ -201,20 +206,28 @@ def hosm_advance(z, e, u, T, c, g, h, substeps):
         s = z[0] - e
         a = abs(s)
         if a > 0.0:
-            q = a ** (1.0 / n1)
-            sg = 1.0 if s > 0.0 else -1.0
+            # q = |σ|^{1/n1}; |σ|^{(n1-1-i)/n1} = q^{n1-1-i}: one root per substep
+            if n1 == 2:
+                q = math.sqrt(a)
+            elif n1 == 4:
+                q = math.sqrt(math.sqrt(a))
+            else:
+                q = a ** (1.0 / n1)
+            hs = h if s > 0.0 else -h
+            iq = 1.0 / q
         else:
             q = 0.0
-            sg = 0.0
-        # |σ|^{(n1-1-i)/n1} = q^{n1-1-i}: one pow per substep
+            hs = 0.0
+            iq = 0.0
+        p = 1.0
+        for _k in range(n1 - 1):
+            p *= q
         for i in range(n1):
-            p = 1.0
-            for _k in range(n1 - 1 - i):
-                p *= q
-            acc = c[i] * u - h * g[i] * p * sg
+            acc = c[i] * u - hs * g[i] * p
             for j in range(i, n1):
                 acc += T[i, j] * z[j]
             z[i] = acc
+            p *= iq
 
 
 def rfl_law(z, r, k, inv_b0, u_min, u_max):

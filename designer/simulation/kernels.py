@@ -15,6 +15,7 @@ Sampling convention of one step k (both kernels)::
 
 from __future__ import annotations
 
+import math
 import types
 
 import numba
@@ -70,6 +71,17 @@ def _plant_step(Ad, Bd, x, xn, u, n):
 
 
 @numba.njit(cache=True, inline="always")
+def _gauss_pair():
+    """Two independent standard normals by Box–Muller from numba's per-thread generator
+    (cheaper than drawing ``standard_normal`` twice)."""
+    u1 = np.random.random()  # noqa: NPY002
+    u2 = np.random.random()  # noqa: NPY002
+    rad = math.sqrt(-2.0 * math.log(1.0 - u1))
+    ang = 2.0 * math.pi * u2
+    return rad * math.cos(ang), rad * math.sin(ang)
+
+
+@numba.njit(cache=True, inline="always")
 def _accumulate(st, e, u, u_prev, k, dt, u_min, u_max):
     ae = abs(e)
     st[0] += ae * dt
@@ -110,10 +122,19 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
         zprev = np.zeros(nz)
         st = np.zeros(stats.shape[1])
         u_prev = 0.0
+        cnt = 0
+        spare = 0.0
+        have_spare = False
         for kk in range(N):
             y = _plant_out(C[s], D[s], x, u_prev, n) + dout[s, kk]
             if use_rng:
-                ym = y + noise_std * np.random.standard_normal()  # noqa: NPY002
+                if have_spare:
+                    gz = spare
+                    have_spare = False
+                else:
+                    gz, spare = _gauss_pair()
+                    have_spare = True
+                ym = y + noise_std * gz
             elif noise.shape[0] > 0:
                 ym = y + noise[s, kk]
             else:
@@ -125,7 +146,7 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
             u = rfl_step(z, ym - rk, T, c, g, h, substeps, r, k, inv_b0, u_min, u_max)
             e = y - rk
             _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
-            if kk % decim == 0:
+            if cnt == 0:
                 j = kk // decim
                 Y[s, j] = y
                 YM[s, j] = ym
@@ -138,6 +159,9 @@ def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
                         ZR[s, j, i] = zprev[i]
             _plant_step(Ad[s], Bd[s], x, xn, u + din[s, kk], n)
             u_prev = u
+            cnt += 1
+            if cnt == decim:
+                cnt = 0
         st[6] /= N
         for i in range(st.shape[0]):
             stats[s, i] = st[i]
@@ -163,10 +187,19 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
         work = np.zeros(nz)
         st = np.zeros(stats.shape[1])
         u_prev = 0.0
+        cnt = 0
+        spare = 0.0
+        have_spare = False
         for kk in range(N):
             y = _plant_out(C[s], D[s], x, u_prev, n) + dout[s, kk]
             if use_rng:
-                ym = y + noise_std * np.random.standard_normal()  # noqa: NPY002
+                if have_spare:
+                    gz = spare
+                    have_spare = False
+                else:
+                    gz, spare = _gauss_pair()
+                    have_spare = True
+                ym = y + noise_std * gz
             elif noise.shape[0] > 0:
                 ym = y + noise[s, kk]
             else:
@@ -178,7 +211,7 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
             u = lmi_step(z, ym - rk, Phi, Gamma, K, u_min, u_max, work)
             e = y - rk
             _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
-            if kk % decim == 0:
+            if cnt == 0:
                 j = kk // decim
                 Y[s, j] = y
                 YM[s, j] = ym
@@ -191,6 +224,9 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
                         ZR[s, j, i] = zprev[i]
             _plant_step(Ad[s], Bd[s], x, xn, u + din[s, kk], n)
             u_prev = u
+            cnt += 1
+            if cnt == decim:
+                cnt = 0
         st[6] /= N
         for i in range(st.shape[0]):
             stats[s, i] = st[i]
