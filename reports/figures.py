@@ -67,6 +67,10 @@ def _name(model: Mapping, index: int) -> str:
     return str(name) if name not in (None, "") else f"model {index + 1}"
 
 
+def _seq(x: Any) -> list:
+    return list(x) if isinstance(x, (list, tuple)) else []
+
+
 def _has(seq: Any) -> bool:
     return isinstance(seq, Sequence) and not isinstance(seq, str) and len(seq) > 0
 
@@ -127,7 +131,9 @@ def fit_figure(model: Mapping, *, index: int = 0, validation: bool = False) -> F
 
 def _pct(x: Any) -> str:
     v = as_float_array([x])
-    return f"{v[0]:.1f} %" if v.size and math.isfinite(v[0]) else "n/a"
+    if not (v.size and math.isfinite(v[0])):
+        return "n/a"
+    return f"{v[0]:.1f} %" if abs(v[0]) < 1e6 else f"{v[0]:.4g} %"
 
 
 def residuals_figure(residuals: Mapping | None, *, key: str, name: str) -> Figure | None:
@@ -177,6 +183,7 @@ def pole_zero_figure(model: Mapping, *, index: int = 0) -> Figure | None:
     cont = _d(model.get("continuous"))
     poles = as_complex_array(cont.get("poles"))
     zeros = as_complex_array(cont.get("zeros"))
+    poles, zeros = poles[np.abs(poles) < _HUGE], zeros[np.abs(zeros) < _HUGE]
     if poles.size == 0 and zeros.size == 0:
         return None
     name = _name(model, index)
@@ -239,16 +246,20 @@ def _clip(poly: list[tuple[float, float]], a: float, b: float, c: float):
     return out
 
 
+#: region parameters and poles beyond this magnitude are treated as unusable
+_HUGE = 1e100
+
+
 def _num_or_none(x: Any) -> float | None:
     v = as_float_array([x])
-    return float(v[0]) if v.size and math.isfinite(v[0]) else None
+    return float(v[0]) if v.size and math.isfinite(v[0]) and abs(v[0]) < _HUGE else None
 
 
 def _disk_center(x: Any) -> complex | None:
     if x is None:
         return None
     c = as_complex_array([x]) if isinstance(x, (list, tuple)) else as_complex_array(x)
-    return complex(c[0]) if c.size else None
+    return complex(c[0]) if c.size and abs(c[0]) < _HUGE else None
 
 
 def region_polygon(region: Mapping | None, box: tuple[float, float, float, float],
@@ -310,6 +321,7 @@ def _region_panel(region: Mapping | None, pole_sets: list[tuple[str, np.ndarray,
     if extra is not None and extra.size:
         pts.append(extra)
     allp = np.concatenate(pts) if pts else np.zeros(0, dtype=complex)
+    allp = allp[np.abs(allp) < _HUGE]
     alpha = _num_or_none(r.get("alpha"))
     rad = _num_or_none(r.get("disk_radius"))
     c = _disk_center(r.get("disk_center")) or 0j
@@ -363,7 +375,7 @@ def region_figure(synthesis: Mapping | None) -> Figure | None:
     """
     s = _d(synthesis)
     sets = []
-    for i, v in enumerate(s.get("vertices") or []):
+    for i, v in enumerate(_seq(s.get("vertices"))):
         v = _d(v)
         ps = as_complex_array(v.get("poles"))
         label = str(v.get("label") or f"vertex {i + 1}")
@@ -392,7 +404,7 @@ def observer_figure(observer: Mapping | None) -> Figure | None:
     """
     o = _d(observer)
     sets = []
-    for i, v in enumerate(o.get("vertices") or []):
+    for i, v in enumerate(_seq(o.get("vertices"))):
         v = _d(v)
         label = str(v.get("label") or f"vertex {i + 1}")
         if v.get("in_region") is False:
@@ -440,11 +452,11 @@ def validation_figures(validation: Mapping | None, *,
     faint; ``actuator.{u_min, u_max}`` (from gains.json) adds the limits to the control plot.
     """
     v = _d(validation)
-    traces = [t for t in (v.get("traces") or []) if isinstance(t, Mapping)]
+    traces = [t for t in _seq(v.get("traces")) if isinstance(t, Mapping)]
     if not traces:
         return []
-    kinds = {str(_d(p).get("label")): _d(p).get("kind") for p in (v.get("plants") or [])}
-    scen_meta = {str(_d(s).get("name")): _d(s) for s in (v.get("scenarios") or [])}
+    kinds = {str(_d(p).get("label")): _d(p).get("kind") for p in _seq(v.get("plants"))}
+    scen_meta = {str(_d(s).get("name")): _d(s) for s in _seq(v.get("scenarios"))}
     order: list[str] = []
     scenarios: list[str] = []
     for t in traces:

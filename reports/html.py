@@ -87,7 +87,7 @@ def _fnum(x: Any, sig: int = 4) -> str:
     if isinstance(x, str):
         return {"inf": "∞", "-inf": "−∞", "nan": "NaN"}.get(x, x)
     if isinstance(x, int):
-        return str(x)
+        return str(x) if abs(x) < 10**15 else f"{float(x):.{sig}g}"
     if isinstance(x, float):
         if math.isnan(x):
             return "NaN"
@@ -359,7 +359,9 @@ ORDER_ROWS_SHOWN = 10
 
 def _fixed(x: Any, decimals: int = 1) -> str:
     v = _num(x)
-    return "—" if v is None else f"{v:.{decimals}f}"
+    if v is None:
+        return "—"
+    return f"{v:.{decimals}f}" if abs(v) < 1e12 else _fnum(v)
 
 
 def _order_table(osel: Mapping) -> Html:
@@ -373,7 +375,7 @@ def _order_table(osel: Mapping) -> Html:
     for c in cands:
         chosen = bool(sel) and all(c.get(k) == sel.get(k) for k in ("na", "nb", "nk"))
         v = _num(c.get(crit)) if crit in ("aic", "bic") else None
-        delta = "—" if v is None or best.get(crit) is None else f"{v - best[crit]:.1f}"
+        delta = "—" if v is None or best.get(crit) is None else _fixed(v - best[crit])
         rows.append([Html("<b>✓</b>") if chosen else "", c.get("na"), c.get("nb"), c.get("nk"),
                      _fixed(c.get("aic")), _fixed(c.get("bic")), delta, c.get("fit_percent")])
     headers = ["selected", "na", "nb", "nk", "AIC", "BIC",
@@ -692,8 +694,9 @@ def _diverged(val: Mapping, ctrl: str, scen: str) -> int | None:
     for s in _l(val.get("summary")):
         s = _d(s)
         if str(s.get("controller")) == ctrl and str(s.get("scenario")) == scen:
-            if s.get("diverged_count") is not None:
-                return int(s.get("diverged_count"))
+            n = _num(s.get("diverged_count"))
+            if n is not None:
+                return int(n)
     ms = [m for m in _l(val.get("metrics")) if str(_d(m).get("controller")) == ctrl
           and str(_d(m).get("scenario")) == scen]
     return sum(1 for m in ms if _d(m).get("diverged") is True) if ms else None

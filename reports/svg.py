@@ -205,7 +205,10 @@ class Axis:
             lo, hi = math.log10(self.lo), math.log10(self.hi)
         else:
             lo, hi = self.lo, self.hi
-        return self.p0 + (v - lo) * (self.p1 - self.p0) / (hi - lo)
+        with np.errstate(over="ignore", invalid="ignore"):
+            px = self.p0 + (v - lo) * (self.p1 - self.p0) / (hi - lo)
+        # far-off points are clipped anyway; bounded coordinates keep the SVG short
+        return np.clip(px, -_PX_CLAMP, _PX_CLAMP)
 
     @property
     def scale(self) -> float:
@@ -336,11 +339,18 @@ class Panel:
         return _limits(xs, self.xlog, self.xlim), _limits(ys, False, self.ylim)
 
 
+_PX_CLAMP = 1e5  # pixel coordinates are clamped to +-this
+_DATA_MAX = 1e100  # larger |values| are ignored when choosing the axis limits
+
+
 def _limits(arrs: list[np.ndarray], log: bool, fixed) -> tuple[float, float]:
     if fixed is not None:
-        return float(fixed[0]), float(fixed[1])
+        lo, hi = float(fixed[0]), float(fixed[1])
+        if (math.isfinite(lo) and math.isfinite(hi) and hi > lo and abs(lo) < _DATA_MAX
+                and abs(hi) < _DATA_MAX and (not log or lo > 0)):
+            return lo, hi
     v = np.concatenate(arrs) if arrs else np.zeros(0)
-    v = v[np.isfinite(v)]
+    v = v[np.isfinite(v) & (np.abs(v) < _DATA_MAX)]
     if log:
         v = v[v > 0]
         if v.size == 0:
@@ -514,6 +524,8 @@ def _render_artist(a: dict, xa: Axis, ya: Axis, nbuckets: int) -> str:
     if k == "stems":
         px, py = xa(a["x"]), ya(a["y"])
         p0 = float(ya(0.0))
+        if not math.isfinite(p0):
+            return ""
         parts = []
         for xi, yi in zip(px.tolist(), py.tolist(), strict=True):
             if math.isfinite(xi) and math.isfinite(yi):
@@ -543,6 +555,8 @@ def _render_artist(a: dict, xa: Axis, ya: Axis, nbuckets: int) -> str:
                 + "".join(parts) + "</g>")
     if k == "hband":
         p_hi, p_lo = float(ya(a["hi"])), float(ya(a["lo"]))
+        if not (math.isfinite(p_hi) and math.isfinite(p_lo)):
+            return ""
         return (f'<rect class="band" x="{_num(xa.p0)}" y="{_num(p_hi)}" '
                 f'width="{_num(xa.p1 - xa.p0)}" height="{_num(p_lo - p_hi)}" fill="{col}" '
                 f'fill-opacity="{a["opacity"]:.2f}"/>')
@@ -562,7 +576,9 @@ def _render_artist(a: dict, xa: Axis, ya: Axis, nbuckets: int) -> str:
                 f'{_dash(a["dash"])}/>')
     if k == "circle":
         cx, cy = float(xa(a["cx"])), float(ya(a["cy"]))
-        r = abs(a["r"] * xa.scale)
+        r = min(abs(a["r"] * xa.scale), _PX_CLAMP)
+        if not all(math.isfinite(v) for v in (cx, cy, r)):
+            return ""
         return (f'<circle class="region-disk" cx="{_num(cx)}" cy="{_num(cy)}" r="{_num(r)}" '
                 f'fill="{col}" fill-opacity="{a["fill_opacity"]:.2f}" stroke="{col}" '
                 f'stroke-width="1.2"{_dash(a["dash"])}/>')
@@ -577,6 +593,8 @@ def _render_artist(a: dict, xa: Axis, ya: Axis, nbuckets: int) -> str:
     if k == "segment":
         x0, y0, x1, y1 = a["xy"]
         p = [float(xa(x0)), float(ya(y0)), float(xa(x1)), float(ya(y1))]
+        if not all(math.isfinite(v) for v in p):
+            return ""
         cls = f' class="{_esc(a["css_class"])}"' if a.get("css_class") else ""
         return (f'<line{cls} x1="{_num(p[0])}" y1="{_num(p[1])}" x2="{_num(p[2])}" '
                 f'y2="{_num(p[3])}" stroke="{col}" stroke-width="{a["width"]:.1f}"'
