@@ -292,3 +292,26 @@ def test_side_by_side_smooth_laws_chatter_far_less(arm_runs):
         assert tv[smooth] < 0.1 * tv["twisting"], tv
     for name, val in rms.items():  # every controller holds the arm near the reference
         assert val < 0.2, (name, rms)
+
+
+def test_arm_friction_plus_300_percent_during_run():
+    """Friction load +300 % from 13 s to 33 s (the thesis's magnetic-brake experiment, Figs.
+    3.14 / 4.13), unknown to the controller. With L sized for the braked drift (L = 10: the
+    drift's slope grows 4x) the tracking RMS under the brake matches the RMS before it; with
+    L = 1 (tuned for the nominal arm) it would degrade ~8x — L is the robustness knob."""
+    b0 = _arm_b0()
+    ctrl = rfl_controller(dt=DT_ARM, relative_degree=2, b0=b0, k=chain_gains([-1.0, -1.0]),
+                          order=2, L=10.0, lambdas=[5, 10, 5], lambda_form="recursive")
+    arm = LuGreArm(friction_schedule=[(13.0, 33.0, 4.0)])
+    r = simulate(arm, ctrl, dt=DT_ARM, t_final=40.0, reference=lambda t: _arm_ref(t))
+
+    def rms(a, b):
+        w = (r.t >= a) & (r.t < b)
+        return float(np.sqrt(np.mean(r.e[w] ** 2)))
+
+    before, braked, after = rms(5, 13), rms(14, 33), rms(34, 40)
+    assert braked < 1.25 * before, (before, braked)
+    assert after < 1.25 * before
+    assert braked < 0.12  # rad, reference amplitude 1 rad
+    w = (r.t >= 14) & (r.t < 33)
+    assert np.max(np.abs(r.u[w])) > 1.5 * np.max(np.abs(r.u[(r.t >= 5) & (r.t < 13)]))
