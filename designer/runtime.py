@@ -546,6 +546,9 @@ class Controller:
     def step(self, y: float, r: float = 0.0) -> float:
         """One sample: measured output ``y`` and reference ``r`` in; saturated ``u`` (V) out."""
         e = float(y) - float(r)
+        if not math.isfinite(e):
+            raise ValueError(f"Controller.step: measurement y={y!r} / reference r={r!r} is not "
+                             "finite")
         p = self.params
         if self.kind == "lmi":
             return float(lmi_step(self._x, e, p["Phi"], p["Gamma"], p["K"], self.u_min,

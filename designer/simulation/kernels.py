@@ -86,7 +86,9 @@ def _accumulate(st, e, u, u_prev, k, dt, u_min, u_max):
     ae = abs(e)
     st[0] += ae * dt
     st[1] += e * e * dt
-    if ae > st[2]:
+    if math.isnan(ae):
+        st[2] = math.inf  # diverged: keep it visible in max_abs_e
+    elif ae > st[2]:
         st[2] = ae
     if k > 0:
         st[3] += abs(u - u_prev)

@@ -229,3 +229,20 @@ def test_bad_json_file(tmp_path):
         Controller.from_json(p, kind="rfl")
     with pytest.raises(ConfigError, match="missing.json"):
         Controller.from_json(tmp_path / "missing.json", kind="rfl")
+
+
+def test_non_finite_measurement_is_refused():
+    ctrl = Controller.from_dict(_rfl_doc(), kind="rfl")
+    with pytest.raises(ValueError, match="not finite"):
+        ctrl.step(float("nan"))
+
+
+def test_diverged_scenarios_are_flagged():
+    """An unstable loop (b0 with the wrong sign) must show up in Response.diverged."""
+    sys = _platform()
+    doc = _rfl_doc()
+    doc["rfl"]["b0"] = 0.6  # sign flipped: positive feedback
+    doc["actuator"] = {"u_min": -1e12, "u_max": 1e12}
+    resp = simulate_lti_batch([sys], doc, kind="rfl", t_final=200.0,
+                              output_disturbance=np.ones(20000))
+    assert resp.diverged[0]
