@@ -176,18 +176,14 @@ def _print_design_summary(result) -> None:
 
 
 def _cmd_report(args) -> int:
-    from identification.errors import ConfigError
     from reports import render_report
 
-    if not (args.dir / "models.json").is_file():
-        raise ConfigError(f"'{args.dir}': no models.json in this folder (expected the output of "
-                          "'designer identify' or 'designer design')")
     title = None
     if (args.dir / "gains.json").is_file():  # the design's name, as in the first rendering
         from designer.artifacts import read_json
 
-        title = (read_json(args.dir / "gains.json").get("provenance", {}).get("config", {}).get("name"))
-    path = render_report(args.dir, title=title)
+        title = read_json(args.dir / "gains.json").get("provenance", {}).get("config", {}).get("name")
+    path = render_report(args.dir, title=title)  # any subset of artifacts; none is an error
     print(f"wrote {path}")
     return EXIT_OK
 

@@ -1,64 +1,36 @@
 """System identification from recorded experiments: read, detrend, fit ARX, validate, d2c.
 
-Knows nothing of ``designer`` or ``reports``.
+Knows nothing of ``designer`` or ``reports``. Public names load lazily, so importing a small
+piece (``identification.errors``) does not import python-control or scipy.
 """
 
-from .arx import ArxModel, fit_arx, fit_arx_iv
-from .continuous import (
-    ModelAnalysis,
-    analyze,
-    arx_to_discrete_tf,
-    controllable_canonical,
-    damping_of,
-    tustin_d2c,
-)
-from .errors import (
-    ConfigError,
-    DesignerError,
-    DesignerWarning,
-    DesignFailure,
-    DimensionError,
-    IdentificationError,
-    RecordingError,
-)
-from .identify import IdentifiedModel, identify
-from .operating_point import OperatingPoint, estimate_operating_point
-from .order import OrderSearch, select_order
-from .recording import Recording, load_recording, recording_from_arrays
-from .signals import chirp, prbs
-from .validation import fit_percent, predict_arx, residual_tests, simulate_arx, validate_model
+from importlib import import_module
 
-__all__ = [
-    "ArxModel",
-    "IdentifiedModel",
-    "OperatingPoint",
-    "OrderSearch",
-    "Recording",
-    "chirp",
-    "estimate_operating_point",
-    "fit_arx",
-    "fit_arx_iv",
-    "fit_percent",
-    "identify",
-    "load_recording",
-    "predict_arx",
-    "prbs",
-    "recording_from_arrays",
-    "residual_tests",
-    "select_order",
-    "simulate_arx",
-    "validate_model",
-    "ConfigError",
-    "DesignerError",
-    "DesignerWarning",
-    "DesignFailure",
-    "DimensionError",
-    "IdentificationError",
-    "ModelAnalysis",
-    "RecordingError",
-    "analyze",
-    "arx_to_discrete_tf",
-    "controllable_canonical",
-    "damping_of",
-    "tustin_d2c",
-]
+#: public name -> module that defines it
+_LAZY = {
+    "ArxModel": "arx", "fit_arx": "arx", "fit_arx_iv": "arx",
+    "ModelAnalysis": "continuous", "analyze": "continuous", "arx_to_discrete_tf": "continuous",
+    "controllable_canonical": "continuous", "damping_of": "continuous", "tustin_d2c": "continuous",
+    "IdentifiedModel": "identify", "identify": "identify",
+    "OperatingPoint": "operating_point", "estimate_operating_point": "operating_point",
+    "OrderSearch": "order", "select_order": "order",
+    "Recording": "recording", "load_recording": "recording", "recording_from_arrays": "recording",
+    "chirp": "signals", "prbs": "signals",
+    "fit_percent": "validation", "predict_arx": "validation", "residual_tests": "validation",
+    "simulate_arx": "validation", "validate_model": "validation",
+    "ConfigError": "errors", "DesignerError": "errors", "DesignerWarning": "errors",
+    "DesignFailure": "errors", "DimensionError": "errors", "IdentificationError": "errors",
+    "RecordingError": "errors",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name):
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'identification' has no attribute {name!r}") from None
+    value = getattr(import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
