@@ -343,6 +343,8 @@ def _get(doc, path: str, default=None, *, required=True):
 def _matrix(doc, path, shape, *, required=True):
     val = _get(doc, path, required=required)
     if val is None:
+        if required:
+            raise _config_error(f"gains document: field '{path}' is null, expected numbers")
         return None
     try:
         arr = np.asarray(val, dtype=float)
@@ -453,7 +455,11 @@ class Controller:
 
     @staticmethod
     def _lmi_params(doc, dt):
-        K = _matrix(doc, "lmi.K", None).reshape(-1)
+        K = _matrix(doc, "lmi.K", None, required=False)
+        if K is None:
+            raise _config_error("gains document: lmi.K is missing or null (no LMI state "
+                                "feedback was designed; use kind='rfl' or re-run the design)")
+        K = K.reshape(-1)
         n = K.size
         disc = _get(doc, "lmi.observer.discretization", "zoh", required=False)
         if disc != "zoh":

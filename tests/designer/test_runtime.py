@@ -193,6 +193,8 @@ def test_recursive_lambda_form_is_converted():
     (lambda d: d.pop("dt"), "dt"),
     (lambda d: d["rfl"].pop("b0"), "rfl.b0"),
     (lambda d: d["rfl"].__setitem__("k", [1.0, 2.0]), "rfl.k"),
+    (lambda d: d["rfl"].__setitem__("k", None), "rfl.k"),
+    (lambda d: d["rfl"]["observer"].__setitem__("L", -1.0), "rfl.observer.L"),
     (lambda d: d["rfl"]["observer"].__setitem__("lambda", [1.0, 2.0]), "rfl.observer.lambda"),
     (lambda d: d["rfl"]["observer"].__setitem__("discretization", "rk4"),
      "rfl.observer.discretization"),
@@ -204,6 +206,13 @@ def test_bad_rfl_documents_name_the_field(mutate, field):
     mutate(doc)
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         Controller.from_dict(doc, kind="rfl")
+
+
+def test_null_lmi_gain_is_refused():
+    doc = _lmi_doc(_platform())
+    doc["lmi"]["K"] = None  # the schema allows null when no LMI design exists
+    with pytest.raises(ConfigError, match=r"lmi\.K"):
+        Controller.from_dict(doc, kind="lmi")
 
 
 def test_inconsistent_phi_is_refused():
