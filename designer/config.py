@@ -54,7 +54,7 @@ REFERENCE: list[tuple[str, str, Any, str, str]] = [
     ("lmi.region.disk_radius", "float", 200.0, ">0", "poles inside |s - c| < radius, rad/s"),
     ("lmi.region.disk_center", "float", 0.0, "", "disk centre c, rad/s"),
     ("lmi.region.min_damping", "float", 0.707, "0..1", "conic sector: damping >= this"),
-    ("lmi.observer.alpha", "float", 15.0, ">=0", "observer poles left of Re s = -alpha, rad/s"),
+    ("lmi.observer.alpha", "float", 5.0, ">=0", "observer poles left of Re s = -alpha, rad/s"),
     ("lmi.observer.disk_radius", "float", 400.0, ">0", "observer poles inside |s| < radius, rad/s"),
     ("lmi.observer.min_damping", "float", 0.5, "0..1", "observer conic sector"),
     ("rfl.relative_degree", "auto|int", "auto", "1..3", "chain length r, or auto (best chain fit)"),

@@ -137,33 +137,43 @@ def _lmi_section(res, obs, poly, dt):
     from .runtime import lmi_observer_zoh
 
     A, B, C, D = _nominal_model(poly)
-    section = {"certified": res.status == "certified" and obs.certified, "status": res.status,
-               "observer_status": obs.status,
+    section = {"certified": False, "status": res.status, "observer_status": obs.status,
                "K": None if res.K is None else res.K, "bounds": dict(res.bounds)}
     if res.K is not None and obs.L is not None:
-        Phi, Gamma = lmi_observer_zoh(A, B, C, D, obs.L, dt)
+        Phi, Gamma = lmi_observer_zoh(A, B, C, D, obs.L, dt, input_memory=True)
         section["observer"] = {"L": obs.L, "A": A, "B": B, "C": C, "D": D, "Phi": Phi,
-                               "Gamma": Gamma, "discretization": "zoh",
+                               "Gamma": Gamma, "discretization": "zoh", "input_memory": True,
                                "model": "centre of the polytope (mean of the vertex matrices)"}
     return section
 
 
-def _sampled_loop_radius(plants, section, dt):
-    """Spectral radius of the sampled LMI output-feedback loop (no saturation) per plant."""
-    import scipy.linalg
+def _sampled_loop_radius(plants, gains: dict, dt: float) -> np.ndarray:
+    """Spectral radius of the sampled LMI output-feedback loop (no saturation), per plant.
 
-    K = np.asarray(section["K"], dtype=float)
-    Phi = np.asarray(section["observer"]["Phi"], dtype=float)
-    G = np.asarray(section["observer"]["Gamma"], dtype=float)
+    The controller is the deployable one (:class:`designer.runtime.Controller` built from
+    ``gains``), with the runtime's timing: ``u[k] = K x̂[k]``, then the sample
+    ``e[k] = C x[k] + D u[k−1]`` advances ``x̂[k+1] = Φ x̂[k] + Γ [u[k]; e[k]]``; the plant is
+    ZOH-discretized. Loop state ``[x; x̂; u[k−1]]``.
+    """
+    from .runtime import Controller
+    from .simulation.plants import zoh_batch
+
+    p = Controller.from_dict(gains, kind="lmi").params
+    K = p["K"].reshape(1, -1)
+    Phi, G = p["Phi"], p["Gamma"]
     Gu, Ge = G[:, :1], G[:, 1:]
+    m = Phi.shape[0]
+    Ads, Bds = zoh_batch(plants.A, plants.B, dt)
     radii = []
-    for A, B, C, D in zip(*plants.arrays, strict=True):
-        n = A.shape[0]
-        M = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, n + 1))]]) * dt)
-        Ad, Bd = M[:n, :n], M[:n, n:]
-        top = np.hstack([Ad, Bd @ K])
-        bottom = np.hstack([Ge @ C, Phi + Gu @ K + Ge @ D @ K])
-        radii.append(float(np.max(np.abs(np.linalg.eigvals(np.vstack([top, bottom]))))))
+    for Ad, Bd, C, D in zip(Ads, Bds, plants.C, plants.D, strict=True):
+        n = Ad.shape[0]
+        M = np.block([
+            [Ad, Bd @ K, np.zeros((n, 1))],
+            [Ge @ C, Phi + Gu @ K, Ge @ D],
+            [np.zeros((1, n)), K, np.zeros((1, 1))],
+        ])
+        assert M.shape == (n + m + 1, n + m + 1)
+        radii.append(float(np.max(np.abs(np.linalg.eigvals(M)))))
     return np.array(radii)
 
 
@@ -318,9 +328,17 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
             actuator = {"u_min": cfg.get("controller.u_min"), "u_max": cfg.get("controller.u_max")}
             gains = {"dt": dt, "actuator": actuator, "plant_basis": PLANT_BASIS, "lmi": lmi_section,
                      "rfl": rfl}
+            radii = None
+            if "observer" in lmi_section:
+                radii = _sampled_loop_radius(plants, gains, dt)
+                lmi_section["sampled_loop"] = {
+                    "max_spectral_radius": float(radii.max()), "plants": len(radii),
+                    "unstable_plants": [lab for lab, r in zip(plants.labels, radii, strict=True) if r >= 1.0],
+                    "stable": bool(radii.max() < 1.0)}
+                lmi_section["certified"] = bool(res.status == "certified" and obs.certified
+                                                and radii.max() < 1.0)
             validation = run_validation_suite(plants, _controllers(gains, rfl, thesis), _scenarios(cfg),
                                               seed=cfg.get("validation.seed"))
-            radii = _sampled_loop_radius(plants, lmi_section, dt) if "observer" in lmi_section else None
             validation["assumptions"] = _assumption_checks(models, choice, rfl, radii, dt)
             if thesis is not None:
                 validation["thesis_rfl"] = thesis
@@ -328,7 +346,11 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
     found = [str(w.message) for w in caught if issubclass(w.category, DesignerWarning)]
     found += list(res.warnings) + notes + [f"RFL: {w}" for w in choice.warnings]
     if not lmi_section["certified"]:
-        found.append(f"LMI design is not certified (synthesis: {res.status}, observer: {obs.status})")
+        loop = lmi_section.get("sampled_loop")
+        found.append(f"LMI design is not certified (synthesis: {res.status}, observer: {obs.status}"
+                     + ("" if loop is None else ", sampled output-feedback loop: max spectral radius "
+                        f"{loop['max_spectral_radius']:.4f} on {len(loop['unstable_plants'])} of "
+                        f"{loop['plants']} plants >= 1") + ")")
     validation["warnings"] = list(dict.fromkeys(found))
     synthesis_doc = res.to_dict()
     synthesis_doc["observer"] = obs.to_dict()

@@ -32,6 +32,11 @@ period, zero-order hold)::
     When ``lmi.observer.{A, B, C, D, L}`` are present as well, Phi / Gamma are checked
     against them; when Phi / Gamma are absent they are computed from them.
     ``lmi.observer.discretization`` must be ``"zoh"``.
+``lmi.observer.input_memory`` (default false)
+    True when the loop samples ``e[k]`` before ``u[k]`` is applied (what this runtime does):
+    the observer state is augmented with ``u[k−1]`` so that the model's feedthrough
+    ``D u[k−1]`` is predicted with the right timing; Phi is then (n+1) × (n+1) and Gamma
+    (n+1) × 2 (:func:`lmi_observer_zoh` with ``input_memory=True``).
 ``rfl.relative_degree`` (r), ``rfl.b0``, ``rfl.k`` ([k1 … kr])
     Law ``u = sat((1/b0)(−f̂ − k1 ξ̂1 − … − kr ξ̂r))`` with ``f̂ = ξ̂_{r+1}``.
 ``rfl.observer.order`` (m ≥ r), ``rfl.observer.lambda``, ``rfl.observer.L``
@@ -304,13 +309,23 @@ def expm(M) -> np.ndarray:
     return E
 
 
-def lmi_observer_zoh(A, B, C, D, L, dt) -> tuple[np.ndarray, np.ndarray]:
+def lmi_observer_zoh(A, B, C, D, L, dt, *, input_memory: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """ZOH discretization of ``xhat' = A xhat + B u + L (e − C xhat − D u)`` at ``dt``.
+
+    With ``input_memory=True`` the observer is written for a loop that samples ``e[k]``
+    *before* ``u[k]`` is applied, so the measurement carries the feedthrough of the held
+    previous input, ``e[k] = C x[k] + D u[k−1]``: the state is augmented with ``u[k−1]`` and
+    the continuous observer is fed ``e[k] − D u[k−1] + D u[k]``, which makes its innovation
+    exactly ``e[k] − C xhat[k] − D u[k−1]``. The augmented matrices are::
+
+        Phi_m   = [[Phi, −Γe D], [0, 0]]      Gamma_m = [[Γu + Γe D, Γe], [1, 0]]
+
+    and the law uses ``K_m = [K, 0]``.
 
     Returns
     -------
-    Phi : ndarray, shape (n, n)
-    Gamma : ndarray, shape (n, 2)
+    Phi : ndarray, shape (n, n) (or (n + 1, n + 1) with input memory)
+    Gamma : ndarray, shape (n, 2) (or (n + 1, 2))
         Columns for ``[u, e]``.
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
@@ -325,10 +340,20 @@ def lmi_observer_zoh(A, B, C, D, L, dt) -> tuple[np.ndarray, np.ndarray]:
     big[:n, :n] = Ao * dt
     big[:n, n:] = Bo * dt
     E = expm(big)
-    return E[:n, :n].copy(), E[:n, n:].copy()
+    Phi, Gamma = E[:n, :n].copy(), E[:n, n:].copy()
+    if not input_memory:
+        return Phi, Gamma
+    Gu, Ge = Gamma[:, :1], Gamma[:, 1:]
+    Phi_m = np.zeros((n + 1, n + 1))
+    Phi_m[:n, :n] = Phi
+    Phi_m[:n, n:] = -Ge * D
+    Gamma_m = np.zeros((n + 1, 2))
+    Gamma_m[:n, :1] = Gu + Ge * D
+    Gamma_m[:n, 1:] = Ge
+    Gamma_m[n, 0] = 1.0
+    return Phi_m, Gamma_m
 
 
-# --------------------------------------------------------------------------- document access
 def _get(doc, path: str, default=None, *, required=True):
     cur = doc
     for key in path.split("."):
@@ -466,8 +491,13 @@ class Controller:
             raise _config_error(
                 f"gains document: lmi.observer.discretization expected 'zoh', got {disc!r}"
             )
-        Phi = _matrix(doc, "lmi.observer.Phi", (n, n), required=False)
-        Gamma = _matrix(doc, "lmi.observer.Gamma", (n, 2), required=False)
+        memory = _get(doc, "lmi.observer.input_memory", False, required=False)
+        if not isinstance(memory, bool):
+            raise _config_error(f"gains document: lmi.observer.input_memory expected true or false, "
+                                f"got {memory!r}")
+        m = n + int(memory)
+        Phi = _matrix(doc, "lmi.observer.Phi", (m, m), required=False)
+        Gamma = _matrix(doc, "lmi.observer.Gamma", (m, 2), required=False)
         cont = all(_get(doc, f"lmi.observer.{k}", required=False) is not None
                    for k in ("A", "B", "C", "D", "L"))
         if cont:
@@ -476,7 +506,7 @@ class Controller:
             C = _matrix(doc, "lmi.observer.C", (1, n))
             D = _matrix(doc, "lmi.observer.D", (1, 1))
             L = _matrix(doc, "lmi.observer.L", (n, 1))
-            Phi_c, Gamma_c = lmi_observer_zoh(A, B, C, D, L, dt)
+            Phi_c, Gamma_c = lmi_observer_zoh(A, B, C, D, L, dt, input_memory=memory)
             if Phi is None or Gamma is None:
                 Phi, Gamma = Phi_c, Gamma_c
             else:
@@ -491,6 +521,8 @@ class Controller:
             raise _config_error(
                 "gains document: lmi.observer needs Phi and Gamma (or A, B, C, D and L)"
             )
+        if memory:  # the observer's last state is u[k-1]; the law does not use it
+            K = np.concatenate([K, [0.0]])
         return {"K": np.ascontiguousarray(K), "Phi": np.ascontiguousarray(Phi),
                 "Gamma": np.ascontiguousarray(Gamma)}
 
