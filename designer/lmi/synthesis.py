@@ -263,7 +263,7 @@ class SynthesisProblem:
                 cons.append(cp.trace(self.Q) <= par("h2_bound_param", nonneg=True))
         self.has_hinf_bound, self.has_h2_bound = bool(hinf_bound), bool(h2_bound)
         self.problem = cp.Problem(cp.Minimize(obj), cons)
-        self._compiled_for = set()
+        self._last_solver = None
 
     @classmethod
     def for_design(cls, polytope, region: Region, objective: Objective, *, margin: float) -> SynthesisProblem:
@@ -317,6 +317,9 @@ class SynthesisProblem:
 
         self.set_values(region, objective)
         opts = {**_solver_options(solver), **solver_opts}
+        if solver == "SCS" and self._last_solver == "SCS" and self.X.value is not None:
+            opts.setdefault("warm_start", True)  # SCS re-solves start from the last point
+        self._last_solver = solver
         t0 = time.perf_counter()
         error = None
         try:
