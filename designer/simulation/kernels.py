@@ -99,81 +99,23 @@ def _accumulate(st, e, u, u_prev, k, dt, u_min, u_max):
         st[6] += 1.0
 
 
-@numba.njit(parallel=True, cache=True)
-def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-              T, c, g, h, substeps, r, k, inv_b0, u_min, u_max, z0,
-              Y, YM, U, E, stats, XR, ZR):
-    """Closed loop of S LTI plants with the RFL runtime kernel; fills Y, YM, U, E, stats.
+#: Controller kinds of :func:`_batch`.
+KIND_RFL, KIND_LMI = 0, 1
 
-    ``dout``, ``din``, ``ref`` are (S, N) (zero-stride broadcasts are fine); ``noise`` is
-    (S, N) or (0, N) (then ``noise_std`` > 0 draws from numba's generator). ``XR`` (S, N', n)
-    and ``ZR`` (S, N', nz) receive the plant and observer states at the stored samples
-    (before the update) unless their first dimension is 0.
+
+@numba.njit(parallel=True, cache=True)
+def _batch(kind, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
+           T, c, g, h, substeps, r, k, inv_b0, Phi, Gamma, K, u_min, u_max, z0,
+           Y, YM, U, E, stats, XR, ZR):
+    """Closed loop of S LTI plants with one runtime controller kernel; fills Y, YM, U, E, stats.
+
+    ``kind`` selects the controller: :data:`KIND_RFL` uses ``T, c, g, h, substeps, r, k,
+    inv_b0`` (:func:`rfl_step`), :data:`KIND_LMI` uses ``Phi, Gamma, K`` (:func:`lmi_step`);
+    the other set is ignored. ``dout``, ``din``, ``ref`` are (S, N) (zero-stride broadcasts are
+    fine); ``noise`` is (S, N) or (0, N) (then ``noise_std`` > 0 draws from numba's generator).
+    ``XR`` (S, N', n) and ``ZR`` (S, N', nz) receive the plant and observer states at the stored
+    samples (before the update) unless their first dimension is 0.
     """
-    S = Ad.shape[0]
-    n = Ad.shape[1]
-    N = dout.shape[1]
-    use_rng = noise.shape[0] == 0 and noise_std > 0.0
-    for s in prange(S):
-        if use_rng:
-            np.random.seed(seed + s)  # noqa: NPY002 (numba: per-thread legacy state)
-        x = x0[s].copy()
-        xn = np.zeros(n)
-        z = z0.copy()
-        nz = z.shape[0]
-        zprev = np.zeros(nz)
-        st = np.zeros(stats.shape[1])
-        u_prev = 0.0
-        cnt = 0
-        spare = 0.0
-        have_spare = False
-        for kk in range(N):
-            y = _plant_out(C[s], D[s], x, u_prev, n) + dout[s, kk]
-            if use_rng:
-                if have_spare:
-                    gz = spare
-                    have_spare = False
-                else:
-                    gz, spare = _gauss_pair()
-                    have_spare = True
-                ym = y + noise_std * gz
-            elif noise.shape[0] > 0:
-                ym = y + noise[s, kk]
-            else:
-                ym = y
-            rk = ref[s, kk]
-            if XR.shape[0] > 0:
-                for i in range(nz):
-                    zprev[i] = z[i]
-            u = rfl_step(z, ym - rk, T, c, g, h, substeps, r, k, inv_b0, u_min, u_max)
-            e = y - rk
-            _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
-            if cnt == 0:
-                j = kk // decim
-                Y[s, j] = y
-                YM[s, j] = ym
-                U[s, j] = u
-                E[s, j] = e
-                if XR.shape[0] > 0:
-                    for i in range(n):
-                        XR[s, j, i] = x[i]
-                    for i in range(nz):
-                        ZR[s, j, i] = zprev[i]
-            _plant_step(Ad[s], Bd[s], x, xn, u + din[s, kk], n)
-            u_prev = u
-            cnt += 1
-            if cnt == decim:
-                cnt = 0
-        st[6] /= N
-        for i in range(st.shape[0]):
-            stats[s, i] = st[i]
-
-
-@numba.njit(parallel=True, cache=True)
-def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-              Phi, Gamma, K, u_min, u_max, z0,
-              Y, YM, U, E, stats, XR, ZR):
-    """Closed loop of S LTI plants with the LMI (linear observer) runtime kernel."""
     S = Ad.shape[0]
     n = Ad.shape[1]
     N = dout.shape[1]
@@ -210,7 +152,10 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
             if XR.shape[0] > 0:
                 for i in range(nz):
                     zprev[i] = z[i]
-            u = lmi_step(z, ym - rk, Phi, Gamma, K, u_min, u_max, work)
+            if kind == KIND_RFL:
+                u = rfl_step(z, ym - rk, T, c, g, h, substeps, r, k, inv_b0, u_min, u_max)
+            else:
+                u = lmi_step(z, ym - rk, Phi, Gamma, K, u_min, u_max, work)
             e = y - rk
             _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
             if cnt == 0:
@@ -233,6 +178,27 @@ def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, deci
         for i in range(st.shape[0]):
             stats[s, i] = st[i]
 
+
+_NO_MATRIX = np.zeros((1, 1))
+_NO_VECTOR = np.zeros(1)
+
+
+def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
+              T, c, g, h, substeps, r, k, inv_b0, u_min, u_max, z0,
+              Y, YM, U, E, stats, XR, ZR):
+    """Closed loop of S LTI plants with the RFL runtime kernel (see :func:`_batch`)."""
+    _batch(KIND_RFL, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
+           T, c, g, h, substeps, r, k, inv_b0, _NO_MATRIX, np.zeros((1, 2)), _NO_VECTOR,
+           u_min, u_max, z0, Y, YM, U, E, stats, XR, ZR)
+
+
+def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
+              Phi, Gamma, K, u_min, u_max, z0,
+              Y, YM, U, E, stats, XR, ZR):
+    """Closed loop of S LTI plants with the LMI (linear observer) runtime kernel."""
+    _batch(KIND_LMI, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
+           _NO_MATRIX, _NO_VECTOR, _NO_VECTOR, 0.0, 1, 1, _NO_VECTOR, 1.0, Phi, Gamma, K,
+           u_min, u_max, z0, Y, YM, U, E, stats, XR, ZR)
 
 
 @numba.njit(cache=True)
