@@ -4,7 +4,7 @@ Public names are loaded lazily so that ``import designer.runtime`` (the deployab
 controller) pulls in numpy only, never cvxpy, numba or python-control.
 """
 
-from importlib import import_module
+from identification.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -38,11 +38,4 @@ _LAZY = {
 __all__ = sorted(_LAZY) + ["__version__"]
 
 
-def __getattr__(name):
-    try:
-        module = _LAZY[name]
-    except KeyError:
-        raise AttributeError(f"module 'designer' has no attribute {name!r}") from None
-    value = getattr(import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(globals(), _LAZY)

@@ -4,33 +4,24 @@ Knows nothing of ``designer`` or ``reports``. Public names load lazily, so impor
 piece (``identification.errors``) does not import python-control or scipy.
 """
 
-from importlib import import_module
+from identification.lazy import lazy_exports
 
-#: public name -> module that defines it
-_LAZY = {
-    "ArxModel": "arx", "fit_arx": "arx", "fit_arx_iv": "arx",
-    "ModelAnalysis": "continuous", "analyze": "continuous", "arx_to_discrete_tf": "continuous",
-    "controllable_canonical": "continuous", "damping_of": "continuous", "tustin_d2c": "continuous",
-    "IdentifiedModel": "identify", "identify": "identify",
-    "OperatingPoint": "operating_point", "estimate_operating_point": "operating_point",
-    "OrderSearch": "order", "select_order": "order",
-    "Recording": "recording", "load_recording": "recording", "recording_from_arrays": "recording",
-    "chirp": "signals", "prbs": "signals",
-    "fit_percent": "validation", "predict_arx": "validation", "residual_tests": "validation",
-    "simulate_arx": "validation", "validate_model": "validation",
-    "ConfigError": "errors", "DesignerError": "errors", "DesignerWarning": "errors",
-    "DesignFailure": "errors", "DimensionError": "errors", "IdentificationError": "errors",
-    "RecordingError": "errors",
+_MODULES = {
+    "arx": ("ArxModel", "fit_arx", "fit_arx_iv"),
+    "continuous": ("ModelAnalysis", "analyze", "arx_to_discrete_tf", "controllable_canonical",
+                   "damping_of", "tustin_d2c"),
+    "identify": ("IdentifiedModel", "identify"),
+    "operating_point": ("OperatingPoint", "estimate_operating_point"),
+    "order": ("OrderSearch", "select_order"),
+    "recording": ("Recording", "load_recording", "recording_from_arrays"),
+    "signals": ("chirp", "prbs"),
+    "validation": ("fit_percent", "predict_arx", "residual_tests", "simulate_arx", "validate_model"),
+    "errors": ("ConfigError", "DesignerError", "DesignerWarning", "DesignFailure", "DimensionError",
+               "IdentificationError", "RecordingError"),
 }
+#: public name -> module that defines it
+_LAZY = {name: f"identification.{module}" for module, names in _MODULES.items() for name in names}
 
 __all__ = sorted(_LAZY)
 
-
-def __getattr__(name):
-    try:
-        module = _LAZY[name]
-    except KeyError:
-        raise AttributeError(f"module 'identification' has no attribute {name!r}") from None
-    value = getattr(import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(globals(), _LAZY)

@@ -5,7 +5,7 @@
 (inline CSS + SVG, no script, no external resource). Names load lazily.
 """
 
-from importlib import import_module
+from identification.lazy import lazy_exports
 
 #: public name -> module that defines it
 _LAZY = {
@@ -18,11 +18,4 @@ _LAZY = {
 __all__ = sorted(_LAZY)
 
 
-def __getattr__(name):
-    try:
-        module = _LAZY[name]
-    except KeyError:
-        raise AttributeError(f"module 'reports' has no attribute {name!r}") from None
-    value = getattr(import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(globals(), _LAZY)
