@@ -126,8 +126,9 @@ def _cmd_synthesize(args) -> int:
     print(f"status: {result.status}")
     print(f"wrote {path}")
     if result.status != "certified":
-        print(f"designer: design failed: synthesis status is '{result.status}' (see {path})",
-              file=sys.stderr)
+        hints = (result.diagnostics or {}).get("suggestions") or []
+        print(f"designer: design failed: synthesis status is '{result.status}'"
+              + (f"; {hints[0]}" if hints else "") + f" (see {path})", file=sys.stderr)
         return EXIT_DESIGN_FAILED
     return EXIT_OK
 
