@@ -334,13 +334,9 @@ def test_title_and_folder_shown_for_a_staging_folder(tmp_path, full):
 @pytest.mark.parametrize("kind", list(ARTIFACT_FILES))
 def test_fixture_follows_the_shipped_artifact_schemas(full, kind):
     # the fixture is the report's contract with the pipeline: it must be a valid artifact
-    from designer.artifacts import schema, validate
+    from designer.artifacts import validate
 
-    try:
-        schema(kind)
-    except KeyError:
-        pytest.skip(f"no JSON Schema shipped for {kind!r}")
-    validate(full[kind], kind, source=f"fixture {kind}.json")
+    validate(full[kind], kind, source=f"fixture {kind}.json")  # every kind ships a schema
 
 
 def test_order_search_table_marks_the_selection_and_the_criterion_distance(full):

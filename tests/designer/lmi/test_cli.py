@@ -7,11 +7,10 @@ import warnings
 
 import pytest
 
+import designer.cli as cli  # noqa: E402
 from designer.artifacts import read_artifact
 
 from .refs import PLANTS
-
-cli = pytest.importorskip("designer.cli")
 
 
 def run(argv):
