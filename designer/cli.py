@@ -145,6 +145,8 @@ def _cmd_design(args) -> int:
     _print_design_summary(result)
     for p in written:
         print(f"wrote {p}")
+    for w in result.warnings:  # collected by run_design, also listed in the report
+        print(f"designer: warning: {w}", file=sys.stderr)
     if not result.certified:
         syn = result.synthesis_doc
         hints = (syn.get("diagnostics") or {}).get("suggestions") or []

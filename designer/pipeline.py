@@ -345,6 +345,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
             validation["verdict"] = _verdict(validation)
     found = [str(w.message) for w in caught if issubclass(w.category, DesignerWarning)]
     found += list(res.warnings) + notes + [f"RFL: {w}" for w in choice.warnings]
+    found += _saturation_warnings(validation["summary"])
     if not lmi_section["certified"]:
         loop = lmi_section.get("sampled_loop")
         found.append(f"LMI design is not certified (synthesis: {res.status}, observer: {obs.status}"
@@ -358,6 +359,21 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
     return DesignResult(models=tuple(models), models_doc=models_document(models), synthesis_doc=synthesis_doc,
                         gains_doc=gains, validation_doc=validation, certified=bool(lmi_section["certified"]),
                         timings=prog.timings, warnings=tuple(validation["warnings"]), name=cfg.get("name"))
+
+
+#: Median fraction of saturated samples above which a controller is reported as saturating.
+SATURATION_WARN = 0.5
+
+
+def _saturation_warnings(summary) -> list[str]:
+    out = []
+    for row in summary:
+        sat = (row.get("saturated_fraction") or {}).get("median")
+        if sat is not None and sat > SATURATION_WARN:
+            out.append(f"controller '{row['controller']}' holds the actuator at its limit in "
+                       f"{100 * sat:.0f} % of the samples of scenario '{row['scenario']}' (median "
+                       "over the plants): it is not operating as a linear design")
+    return out
 
 
 def _verdict(validation: dict) -> dict:

@@ -28,6 +28,9 @@ __all__ = ["IdentifiedModel", "identify", "MAX_TRACE_POINTS", "LOW_FIT_PERCENT"]
 MAX_TRACE_POINTS = 2000
 #: Simulation fit % under which a warning is issued.
 LOW_FIT_PERCENT = 70.0
+#: Relative distance from s = 2/dt within which a right-half-plane zero is reported as the
+#: Tustin image of a sample delay.
+TUSTIN_ZERO_RTOL = 0.05
 #: Points of the stored Bode diagram.
 BODE_POINTS = 200
 
@@ -242,15 +245,16 @@ def identify(
     if not an.minimum_phase:
         rhp = an.zeros[an.zeros.real >= 0]
         c = 2.0 / recording.dt if prewarp is None else prewarp / np.tan(prewarp * recording.dt / 2)
-        tustin_only = np.all(np.abs(rhp - c) < 1e-6 * c)
+        near_c = np.abs(rhp - c) < TUSTIN_ZERO_RTOL * c
         where = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in rhp)
-        notes.append(
-            f"identified continuous model is non-minimum phase (zeros at {where} rad/s)"
-            + (f": the zero at s = {c:.4g} rad/s is where Tustin maps the sample delay "
-               "(z = infinity), so it is an artifact of the d2c method, but the continuous "
-               "model does have it" if tustin_only else
-               ": feedback linearization's zero dynamics are unstable")
-        )
+        note = f"identified continuous model is non-minimum phase (zeros at {where} rad/s)"
+        if np.all(near_c):
+            note += (f": near s = 2/dt = {c:.4g} rad/s, where Tustin maps a discrete zero at "
+                     "infinity (a sample delay, b1 ~ 0): an artifact of the d2c method that the "
+                     "continuous model nevertheless has")
+        else:
+            note += ": feedback linearization's zero dynamics are unstable"
+        notes.append(note)
     label = name or recording.name
     for n in notes:
         warnings.warn(f"model '{label}': {n}", DesignerWarning, stacklevel=2)

@@ -150,6 +150,7 @@ def _summary(rows: list[dict]) -> dict:
         "error_amplitude": stat("error_amplitude"),
         "control_tv": stat("control_tv"),
         "rms_error": stat("rms_error"),
+        "saturated_fraction": stat("saturated_fraction"),
         "diverged_count": int(sum(r["diverged"] for r in rows)),
         "runs": len(rows),
     }
