@@ -244,13 +244,8 @@ class ExtendedStateObserver:
     def reset(self, z0=None) -> None:
         self.z = np.zeros(self.relative_degree + 1) if z0 is None else np.array(z0, float)
 
-    @property
-    def xi(self) -> np.ndarray:
-        return self.z[: self.relative_degree].copy()
-
-    @property
-    def f(self) -> float:
-        return float(self.z[self.relative_degree])
+    xi = StateDisturbanceObserver.xi
+    f = StateDisturbanceObserver.f
 
     def step(self, y: float, u: float) -> tuple[np.ndarray, float]:
         """Advance one period; returns ``(ξ̂_1..ξ̂_r, f̂)``."""
