@@ -292,15 +292,16 @@ def lmi_step(x, e, Phi, Gamma, K, u_min, u_max, work):
 def expm(M) -> np.ndarray:
     """Matrix exponential by scaling and squaring with a degree-20 Taylor series (numpy).
 
-    Accurate to ~1e-14 relative for the small, moderately scaled matrices met here
-    (checked against ``scipy.linalg.expm`` in the tests).
+    ``M`` is one matrix (k, k) or a stack (S, k, k) (vectorized with ``matmul``; the stack
+    shares one scaling). Accurate to ~1e-14 relative for the small, moderately scaled
+    matrices met here (checked against ``scipy.linalg.expm`` in the tests).
     """
     M = np.asarray(M, dtype=float)
-    nrm = np.linalg.norm(M, 1)
+    nrm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0  # 1-norm (max over stack)
     s = max(0, int(math.ceil(math.log2(nrm))) + 1) if nrm > 0 else 0
     A = M / 2.0**s
-    E = np.eye(M.shape[0])
-    term = np.eye(M.shape[0])
+    E = np.broadcast_to(np.eye(M.shape[-1]), M.shape).copy()
+    term = E.copy()
     for kk in range(1, 21):
         term = term @ A / kk
         E = E + term

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 from scipy.linalg import expm
 
+from designer.runtime import expm as stack_expm
 from identification.errors import ConfigError
 
 __all__ = [
@@ -51,7 +52,7 @@ def zoh(A, B, dt):
 
 def zoh_batch(A, B, dt):
     """ZOH of a stack of systems: A (S, n, n), B (S, n, m) -> Ad (S, n, n), Bd (S, n, m)
-    (one batched ``scipy.linalg.expm`` call)."""
+    (one vectorized :func:`designer.runtime.expm` call on the stack)."""
     A = np.asarray(A, dtype=float)
     S, n = A.shape[0], A.shape[1]
     B = np.asarray(B, dtype=float).reshape(S, n, -1)
@@ -59,26 +60,8 @@ def zoh_batch(A, B, dt):
     big = np.zeros((S, n + m, n + m))
     big[:, :n, :n] = A * dt
     big[:, :n, n:] = B * dt
-    E = _expm_stack(big)
+    E = stack_expm(big)
     return E[:, :n, :n].copy(), E[:, :n, n:].copy()
-
-
-def _expm_stack(M):
-    """Matrix exponential of a stack (S, k, k): scaling and squaring with a degree-18 Taylor
-    series, vectorized with ``matmul`` (agrees with ``scipy.linalg.expm`` to ~1e-15 relative;
-    tested)."""
-    nrm = float(np.max(np.sum(np.abs(M), axis=1))) if M.size else 0.0
-    sq = max(0, int(np.ceil(np.log2(nrm))) + 1) if nrm > 0 else 0
-    X = M / 2.0**sq
-    eye = np.broadcast_to(np.eye(M.shape[1]), M.shape)
-    E = eye.copy()
-    term = eye.copy()
-    for k in range(1, 19):
-        term = term @ X / k
-        E = E + term
-    for _ in range(sq):
-        E = E @ E
-    return E
 
 
 @dataclass(frozen=True)
