@@ -15,6 +15,7 @@ import sys
 import tempfile
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -77,25 +78,24 @@ class _Progress:
         self.total, self.i, self.stream, self.enabled = total, 0, stream or sys.stderr, enabled
         self.timings: dict[str, float] = {}
 
+    def _print(self, text: str, end: str = "\n") -> None:
+        if self.enabled:
+            print(text, end=end, flush=True, file=self.stream)
+
+    @contextmanager
     def stage(self, name: str):
-        progress = self
-
-        class _Stage:
-            def __enter__(self):
-                progress.i += 1
-                self.t0 = time.perf_counter()
-                if progress.enabled:
-                    print(f"[{progress.i}/{progress.total}] {name} ...", end="", flush=True,
-                          file=progress.stream)
-
-            def __exit__(self, *exc):
-                dt = time.perf_counter() - self.t0
-                progress.timings[name] = dt
-                if progress.enabled:
-                    print(f" {dt:.2f} s" if exc[0] is None else " failed", file=progress.stream,
-                      flush=True)
-
-        return _Stage()
+        """Context manager timing one stage (``timings[name]`` in s)."""
+        self.i += 1
+        self._print(f"[{self.i}/{self.total}] {name} ...", end="")
+        t0 = time.perf_counter()
+        try:
+            yield
+        except BaseException:
+            self._print(" failed")
+            raise
+        finally:
+            self.timings[name] = time.perf_counter() - t0
+        self._print(f" {self.timings[name]:.2f} s")
 
 
 def _polytope(models, cfg: DesignConfig):
@@ -187,8 +187,8 @@ def _rfl_design(models, cfg: DesignConfig):
     choice = choose_relative_degree([m.continuous for m in models], band=band, nominal=nominal_idx,
                                     names=names, warn=False)
     r = choice.r if cfg.get("rfl.relative_degree") == "auto" else int(cfg.get("rfl.relative_degree"))
+    b0s = np.array([res.fit(r).b0 for res in choice.fits])  # fitted b0 of every model at r
     if cfg.get("rfl.b0") == "auto":
-        b0s = np.array([res.fit(r).b0 for res in choice.fits])
         b0 = float(b0s[nominal_idx]) if nominal_idx is not None else float(np.median(b0s))
     else:
         b0 = float(cfg.get("rfl.b0"))
@@ -202,7 +202,7 @@ def _rfl_design(models, cfg: DesignConfig):
     section["chain_fit"] = [
         {"model": name, "r": f.r, "b0": f.b0, "fit_percent": f.fit_percent}
         for name, res in zip(names, choice.fits, strict=True) for f in res.fits]
-    section["b0_per_model"] = [float(res.fit(r).b0) for res in choice.fits]
+    section["b0_per_model"] = b0s.tolist()
     section["selection"] = "auto" if cfg.get("rfl.relative_degree") == "auto" else "config"
     return section, choice
 
