@@ -144,37 +144,10 @@ def test_column_options_and_dt(tmp_path, capsys):
     y = np.convolve(u, [0.0, 0.5, 0.25])[:500]
     f = tmp_path / "cols.csv"
     pd.DataFrame({"volts": u, "deg": y}).to_csv(f, index=False)
-    code, _, err = _run(
-        capsys,
-        "identify",
-        str(f),
-        "--out",
-        str(tmp_path / "o"),
-        "--input-col",
-        "volts",
-        "--output-col",
-        "deg",
-    )
+    argv = ["identify", str(f), "--out", str(tmp_path / "o"), "--input-col", "volts", "--output-col", "deg"]
+    code, _, err = _run(capsys, *argv)
     assert code == 2 and "no time column" in err and "--dt" in err
-    code, _, _ = _run(
-        capsys,
-        "identify",
-        str(f),
-        "--out",
-        str(tmp_path / "o"),
-        "--input-col",
-        "volts",
-        "--output-col",
-        "deg",
-        "--dt",
-        "0.01",
-        "--na",
-        "1",
-        "--nb",
-        "2",
-        "--nk",
-        "1",
-    )
+    code, _, _ = _run(capsys, *argv, "--dt", "0.01", "--na", "1", "--nb", "2", "--nk", "1")
     assert code == 0
     m = json.loads((tmp_path / "o" / "models.json").read_text())["models"][0]
     assert m["dt"] == 0.01
