@@ -14,6 +14,7 @@ _MODULES = {
     "operating_point": ("OperatingPoint", "estimate_operating_point"),
     "order": ("OrderSearch", "select_order"),
     "recording": ("Recording", "load_recording", "recording_from_arrays"),
+    "sampled": ("SampledModel",),
     "signals": ("chirp", "prbs"),
     "validation": ("fit_percent", "predict_arx", "residual_tests", "simulate_arx", "validate_model"),
     "errors": ("ConfigError", "DesignerError", "DesignerWarning", "DesignFailure", "DimensionError",
