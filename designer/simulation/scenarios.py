@@ -1,15 +1,16 @@
-"""The closed-loop validation suite (thesis section 5.7.3 as the protocol).
+"""The closed-loop validation suite.
 
 Plants: every polytope vertex and random interior points (convex combinations, Dirichlet(1)
-weights, of the vertex matrices in their common canonical basis — which is what the polytope
-means). Scenarios: a step output disturbance (table tilt) and a sine output disturbance
-(thesis: 5° at 0.055 Hz), with white sensor noise, the controller at its sample time and the
-actuator limit. Every controller runs through the deployable runtime's arithmetic
-(:mod:`designer.runtime`, compiled by :func:`designer.simulation.closed_loop.simulate_lti_batch`).
+weights, of the vertex matrices in their common basis — which is what the polytope means), as
+continuous ``(A, B, C, D)`` models (sampled by the simulator) or, in the discrete domain, as the
+strictly proper sampled triples ``(A, B, C)`` themselves. Scenarios: output or input (load)
+disturbances and set-point changes, steps or sines, with white sensor noise, the controller at
+its sample time and the actuator limits. Every controller runs through the deployable runtime's
+arithmetic (:mod:`designer.runtime`, compiled by
+:func:`designer.simulation.closed_loop.simulate_lti_batch`), in absolute units around the
+operating point.
 
-Metrics per run: disturbance-rejection time (last exit from the 2 % band of the step, s),
-overshoot (% of the step, beyond zero), error amplitude (max |e| over the last sine period),
-RMS / max error, IAE, control total variation Σ|Δu| (chattering) and energy ∫u² dt.
+Metrics per run and the verdict: :mod:`designer.simulation.requirements`.
 """
 
 from __future__ import annotations
@@ -19,65 +20,87 @@ from dataclasses import dataclass
 import numpy as np
 
 from .closed_loop import simulate_lti_batch
-from .metrics import closed_loop_metrics
+from .requirements import run_metrics, verdict
 
-__all__ = ["Scenario", "PlantSet", "default_scenarios", "interior_plants", "run_validation_suite",
-           "SETTLING_BAND", "MAX_TRACE_POINTS"]
+__all__ = ["Scenario", "PlantSet", "interior_plants", "run_validation_suite", "MAX_TRACE_POINTS",
+           "METRIC_KEYS"]
 
-SETTLING_BAND = 0.02
 MAX_TRACE_POINTS = 600
-#: Onset of the step disturbance (s): a short quiet start shows the noise floor.
-STEP_ONSET_S = 0.5
+#: Metrics written per run (validation.json ``metrics[i]``) and summarized.
+METRIC_KEYS = ("settling_time_s", "final_error", "peak_error", "overshoot_percent", "saturated_fraction",
+               "control_tv", "noise_gain", "rms_error", "max_error")
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One disturbance experiment. ``kind`` is ``"step"`` or ``"sine"``; amplitudes in output units."""
+    """One experiment.
+
+    Attributes
+    ----------
+    name : str
+    kind : {"step", "sine"}
+    channel : {"output", "input", "reference"}
+        Output disturbance (output units, added to the measured plant output), input (load)
+        disturbance (input units, added to the command at the plant), or set-point change
+        (output units, relative to the operating point).
+    amplitude : float
+    duration_s, onset_s : float
+        Length of the run and start of the disturbance, s.
+    frequency_hz : float or None
+    noise_std : float
+        White sensor noise, output units.
+    """
 
     name: str
     kind: str
     amplitude: float
     duration_s: float
+    channel: str = "output"
+    onset_s: float = 0.0
     frequency_hz: float | None = None
     noise_std: float = 0.0
 
-    def disturbance(self, dt: float) -> np.ndarray:
-        """Output disturbance sampled at ``dt``, shape (N,)."""
+    @classmethod
+    def from_dict(cls, d: dict, *, noise_std: float) -> Scenario:
+        return cls(name=d["name"], kind=d["kind"], amplitude=float(d["amplitude"]),
+                   duration_s=float(d["duration_s"]), channel=d.get("channel", "output"),
+                   onset_s=float(d.get("onset_s", 0.0)), frequency_hz=d.get("frequency_hz"),
+                   noise_std=float(noise_std))
+
+    def signal(self, dt: float) -> np.ndarray:
+        """The disturbance (or set-point offset) sampled at ``dt``, shape (N,)."""
         t = dt * np.arange(int(round(self.duration_s / dt)))
         if self.kind == "step":
-            return np.where(t >= STEP_ONSET_S, self.amplitude, 0.0)
-        return self.amplitude * np.sin(2 * np.pi * self.frequency_hz * t)
+            return np.where(t >= self.onset_s - 1e-12, self.amplitude, 0.0)
+        return np.where(t >= self.onset_s - 1e-12,
+                        self.amplitude * np.sin(2 * np.pi * self.frequency_hz * (t - self.onset_s)), 0.0)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "kind": self.kind, "amplitude_deg": self.amplitude,
-                "frequency_hz": self.frequency_hz, "duration_s": self.duration_s,
-                "noise_std": self.noise_std,
-                "onset_s": STEP_ONSET_S if self.kind == "step" else 0.0}
-
-
-def default_scenarios(*, step_amplitude=2.0, step_duration_s=10.0, sine_amplitude=5.0,
-                      sine_frequency_hz=0.055, sine_duration_s=40.0, noise_std=0.01):
-    """The thesis's two tests (Figures 5.8 and 5.9)."""
-    return (Scenario("step_disturbance", "step", step_amplitude, step_duration_s, None, noise_std),
-            Scenario("sine_disturbance", "sine", sine_amplitude, sine_duration_s, sine_frequency_hz,
-                     noise_std))
+        return {"name": self.name, "kind": self.kind, "channel": self.channel, "amplitude": self.amplitude,
+                "frequency_hz": self.frequency_hz, "duration_s": self.duration_s, "onset_s": self.onset_s,
+                "noise_std": self.noise_std}
 
 
 @dataclass(frozen=True)
 class PlantSet:
-    """Plants to validate on: arrays A (S,n,n), B (S,n,1), C (S,1,n), D (S,1,1) plus labels."""
+    """Plants to validate on (deviation units around the operating point).
 
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
+    ``arrays`` is ``(A (S,n,n), B (S,n,1), C (S,1,n), D (S,1,1))`` for continuous plants or
+    ``(A, B, C)`` strictly proper triples at the controller dt for sampled ones; ``weights``
+    (S, M) are the convex weights over the M vertices.
+    """
+
+    arrays: tuple
     labels: tuple
     kinds: tuple
-    weights: np.ndarray  # (S, M) convex weights over the M vertices
+    weights: np.ndarray
 
     @property
-    def arrays(self):
-        return self.A, self.B, self.C, self.D
+    def sampled(self) -> bool:
+        return len(self.arrays) == 3
+
+    def __len__(self) -> int:
+        return len(self.labels)
 
     def to_list(self) -> list[dict]:
         return [{"label": lab, "kind": k, "weights": w}
@@ -87,16 +110,18 @@ class PlantSet:
 def interior_plants(vertices, labels, *, count: int, seed: int) -> PlantSet:
     """The vertices followed by ``count`` random convex combinations of them.
 
-    ``vertices`` are ``(A, B, C, D)`` tuples in one common state basis.
+    ``vertices`` are tuples of arrays in one common state basis: ``(A, B, C, D)`` continuous or
+    ``(A, B, C)`` sampled.
     """
     M = len(vertices)
     rng = np.random.default_rng(seed)
     W = np.vstack([np.eye(M), rng.dirichlet(np.ones(M), size=count) if count else np.zeros((0, M))])
-    stack = [np.array([np.asarray(v[j], dtype=float) for v in vertices]) for j in range(4)]
-    mats = [np.einsum("sm,m...->s...", W, s) for s in stack]
+    parts = len(vertices[0])
+    stack = [np.array([np.asarray(v[j], dtype=float) for v in vertices]) for j in range(parts)]
+    mats = tuple(np.einsum("sm,m...->s...", W, s) for s in stack)
     labs = tuple(labels) + tuple(f"interior {i + 1}" for i in range(count))
     kinds = ("vertex",) * M + ("interior",) * count
-    return PlantSet(*mats, labels=labs, kinds=kinds, weights=W)
+    return PlantSet(mats, labs, kinds, W)
 
 
 def _decimated(x, n_max=MAX_TRACE_POINTS):
@@ -104,101 +129,106 @@ def _decimated(x, n_max=MAX_TRACE_POINTS):
     return x[..., ::step]
 
 
-def _scenario_metrics(sc: Scenario, resp, dt: float) -> list[dict]:
-    t = resp.t
-    m = closed_loop_metrics(t, resp.e, resp.u, band=SETTLING_BAND,
-                            t_event=STEP_ONSET_S if sc.kind == "step" else 0.0,
-                            scale=abs(sc.amplitude) if sc.kind == "step" else None)
-    diverged = resp.diverged
+def _rows(sc: Scenario, resp, u_min: float, u_max: float) -> list[dict]:
+    scale = abs(sc.amplitude) if sc.channel in ("output", "reference") else None
+    m = run_metrics(resp.t, resp.e, resp.u, kind=sc.kind, onset_s=sc.onset_s, scale=scale,
+                    u_min=u_min, u_max=u_max, noise_std=sc.noise_std, frequency_hz=sc.frequency_hz)
+    S = resp.e.shape[0]
     rows = []
-    if sc.kind == "sine":
-        period = int(round(1.0 / (sc.frequency_hz * dt)))
-        tail = np.abs(resp.e[:, -period:]) if period < resp.e.shape[1] else np.abs(resp.e)
-        amp = tail.max(axis=1)
-    for s in range(resp.e.shape[0]):
-        row = {
-            "rejection_time_s": float(m.settling_time[s]) if sc.kind == "step" else None,
-            "overshoot_percent": float(m.overshoot_percent[s]) if sc.kind == "step" else None,
-            "error_amplitude": float(amp[s]) if sc.kind == "sine" else float(m.max_abs_e[s]),
-            "rms_error": float(m.rms[s]),
-            "max_error": float(m.max_abs_e[s]),
-            "iae": float(m.iae[s]),
-            "control_tv": float(m.tv[s]),
-            "control_energy": float(m.energy[s]),
-            "saturated_fraction": float(resp.stats["sat_fraction"][s]),
-            "diverged": bool(diverged[s]),
-        }
-        if row["diverged"]:
-            row.update({k: float("inf") for k in ("rejection_time_s", "error_amplitude", "rms_error",
-                                                   "max_error", "iae") if row[k] is not None})
+    for s in range(S):
+        row = {"kind": sc.kind, "band": float(m["band"][s]), "oscillation": bool(m["oscillation"][s]),
+               "oscillation_ptp": float(m["oscillation_ptp"][s]), "diverged": bool(m["diverged"][s])}
+        for k in METRIC_KEYS:
+            row[k] = float(m[k][s]) if k in m else None
         rows.append(row)
     return rows
 
 
 def _summary(rows: list[dict]) -> dict:
-    def stat(key):
+    out = {}
+    for key in METRIC_KEYS:
         vals = np.array([r[key] for r in rows if r[key] is not None], dtype=float)
-        if vals.size == 0:
-            return None
-        finite = vals[~np.isnan(vals)]
-        return {"median": float(np.median(finite)) if finite.size else None,
-                "worst": float(np.max(finite)) if finite.size else None}
-
-    return {
-        "rejection_time_s": stat("rejection_time_s"),
-        "overshoot_percent": stat("overshoot_percent"),
-        "error_amplitude": stat("error_amplitude"),
-        "control_tv": stat("control_tv"),
-        "rms_error": stat("rms_error"),
-        "saturated_fraction": stat("saturated_fraction"),
-        "diverged_count": int(sum(r["diverged"] for r in rows)),
-        "runs": len(rows),
-    }
+        vals = vals[~np.isnan(vals)]
+        out[key] = None if vals.size == 0 else {"median": float(np.median(vals)),
+                                                "worst": float(np.max(vals))}
+    out["diverged_count"] = int(sum(r["diverged"] for r in rows))
+    out["oscillating_count"] = int(sum(r["oscillation"] for r in rows))
+    out["runs"] = len(rows)
+    return out
 
 
-def run_validation_suite(plants: PlantSet, controllers, scenarios, *, seed: int = 0) -> dict:
-    """Simulate every controller on every plant and scenario.
+def run_validation_suite(plants: PlantSet, controllers, scenarios, *, seed: int = 0,
+                         limits: dict | None = None, loop_rows: dict | None = None,
+                         loop_limits: dict | None = None) -> dict:
+    """Simulate every controller on every plant and scenario, and judge it.
 
     Parameters
     ----------
     plants : PlantSet
     controllers : sequence of (name, kind, gains_doc, description)
-        ``kind`` is ``"lmi"`` or ``"rfl"``; ``gains_doc`` a gains.json document.
+        ``kind`` is ``"lmi"`` or ``"rfl"``; ``gains_doc`` a gains.json document (v2).
     scenarios : sequence of Scenario
     seed : int
         Sensor-noise seed (the same noise for every controller: a fair comparison).
+    limits : dict, optional
+        ``{scenario: {requirement: limit}}`` (see :func:`designer.simulation.requirements.verdict`).
+    loop_rows : dict, optional
+        ``{controller: [{"plant", "disk_margin", ...}]}`` loop-level figures per plant.
+    loop_limits : dict, optional
+        Loop-level limits (``min_disk_margin``, ``noise_to_control_gain``).
 
     Returns
     -------
     dict
-        The body of ``validation.json``: ``scenarios``, ``plants``, ``controllers``,
-        ``metrics``, ``summary``, ``traces`` (vertices only, decimated).
+        The body of ``validation.json``: ``scenarios``, ``plants``, ``controllers``, ``metrics``,
+        ``summary``, ``traces`` (vertices, decimated), ``envelopes`` (interior plants, min/max),
+        ``verdict``.
     """
-    metrics, summary, traces = [], [], []
+    metrics, summary, traces, envelopes, verdicts = [], [], [], [], {}
     n_vertex = sum(k == "vertex" for k in plants.kinds)
+    interior = np.array([k == "interior" for k in plants.kinds])
     dt = None
     for name, kind, doc, _desc in controllers:
         dt = float(doc["dt"])
+        u_min, u_max = float(doc["actuator"]["u_min"]), float(doc["actuator"]["u_max"])
+        rows_c = []
         for sc in scenarios:
-            d = sc.disturbance(dt)
+            d = sc.signal(dt)
+            kw = {"output": "output_disturbance", "input": "input_disturbance", "reference": "reference"}
             resp = simulate_lti_batch(plants.arrays, doc, kind=kind, dt=dt, t_final=d.size * dt,
-                                      output_disturbance=d, noise_std=sc.noise_std, seed=seed)
-            rows = _scenario_metrics(sc, resp, dt)
+                                      noise_std=sc.noise_std, seed=seed, allow_unverified=True,
+                                      **{kw[sc.channel]: d})
+            rows = _rows(sc, resp, u_min, u_max)
             for lab, row in zip(plants.labels, rows, strict=True):
                 metrics.append({"controller": name, "scenario": sc.name, "plant": lab, **row})
+                rows_c.append({"scenario": sc.name, "plant": lab, **row})
             summary.append({"controller": name, "scenario": sc.name, **_summary(rows)})
             td = _decimated(resp.t)
-            dd = _decimated(d)
             for s in range(n_vertex):
                 traces.append({"controller": name, "scenario": sc.name, "plant": plants.labels[s],
-                               "t": td, "y": _decimated(resp.y[s]), "u": _decimated(resp.u[s]), "d": dd})
+                               "t": td, "y": _decimated(resp.y[s]), "u": _decimated(resp.u[s]),
+                               "e": _decimated(resp.e[s]), "d": _decimated(d)})
+            if interior.any():
+                yi, ui = resp.y[interior], resp.u[interior]
+                envelopes.append({"controller": name, "scenario": sc.name, "t": td,
+                                  "y_min": _decimated(yi.min(axis=0)), "y_max": _decimated(yi.max(axis=0)),
+                                  "u_min": _decimated(ui.min(axis=0)), "u_max": _decimated(ui.max(axis=0))})
+        loop = list((loop_rows or {}).get(name, []))
+        ng = [r for r in rows_c if r.get("noise_gain") is not None and np.isfinite(r["noise_gain"])]
+        if ng and (loop_limits or {}).get("noise_to_control_gain") not in (None, "none"):
+            by_plant = {}
+            for r in ng:
+                by_plant[r["plant"]] = max(by_plant.get(r["plant"], 0.0), r["noise_gain"])
+            loop += [{"plant": p, "noise_to_control_gain": g} for p, g in by_plant.items()]
+        verdicts[name] = verdict(rows_c, limits or {}, loop_rows=loop, loop_limits=loop_limits)
     return {
         "dt": dt,
-        "duration_s": max(sc.duration_s for sc in scenarios),
         "scenarios": [sc.to_dict() for sc in scenarios],
         "plants": plants.to_list(),
         "controllers": [{"name": n, "kind": k, "description": desc} for n, k, _, desc in controllers],
         "metrics": metrics,
         "summary": summary,
         "traces": traces,
+        "envelopes": envelopes,
+        "verdict": verdicts,
     }
