@@ -1,23 +1,36 @@
-"""``designer design``: recordings → models → certified LMI controller + RFL design →
-closed-loop validation → artifacts → report.
+"""``designer design``: recordings → models → plant-aware defaults → certified LMI controller and
+RFL design → certificate of the deployed loop → closed-loop validation against requirements →
+artifacts → report.
 
 :func:`run_design` computes everything in memory (no file is touched); :func:`write_design`
-then writes all artifacts into a staging folder inside the output folder, renders the
-report there, and moves each file into place with an atomic rename — a failed run leaves the
-previous good artifacts untouched and no partial file.
+then writes the artifacts as one set (see :mod:`designer.rundir`).
+
+Stages and what each one proves or measures:
+
+1. **identification** of every recording with one common ARX structure;
+2. **defaults**: every key the config leaves open is derived from the models and recordings
+   (:mod:`designer.defaults`), with its rule;
+3. **LMI synthesis** in the chosen domain (continuous: Tustin models and s-plane regions, the
+   thesis path; discrete: the models at the controller rate with their dead time and z-plane
+   regions), in normalized units, with an error integrator; the robust observer by the dual
+   LMI; both certified after the solve;
+4. **deployed loop**: the runtime's exact arithmetic (observer, integrator, memory) closed with
+   the sampled plant is proved stable on the whole polytope (common or parameter-dependent
+   Lyapunov function); classical margins and peak sensitivities per vertex;
+5. **RFL** with the HOSM observer (thesis chapter 4 and 5.7.2);
+6. **validation** of every controller on every vertex and interior plant against requirements
+   derived from the design (or given in the config); the verdict names every failure.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import shutil
+import math
 import sys
-import tempfile
 import time
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -25,26 +38,22 @@ from identification.errors import ConfigError, DesignerWarning
 from identification.identify import IdentifiedModel
 from identification.io import identify_recordings, models_document
 
-from .config import DesignConfig
+from .config import NONE, DesignConfig
 
-__all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "ARTIFACTS"]
+__all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "ARTIFACTS",
+           "choose_domain"]
 
 ARTIFACTS = ("models.json", "synthesis.json", "gains.json", "validation.json", "report.html")
 
 #: The thesis's own RFL design (section 5.7.2): r = 3, poles −8, −10, −12, the recursive
 #: observer gains of eq. 5.7.2 in the thesis's order λ1 (sign term) … λ4 (outermost), and
-#: b0 = C A² B (the third Markov parameter) of the nominal model.
+#: b0 = C A² B (the third Markov parameter) of the nominal model. Validated only when the
+#: config asks for it (``rfl.compare_thesis``; the bundled example does).
 THESIS_RFL = {"relative_degree": 3, "poles": (-8.0, -10.0, -12.0), "lambda": (10.0, 20.0, 40.0, 10.0)}
 
-PLANT_BASIS = {
-    "description": (
-        "controllable canonical (phase-variable) form of each identified continuous model: "
-        "x1 = zeta, x2 = zeta', ..., xn = zeta^(n-1) with A(s) zeta = u (the partial state); "
-        "A = companion matrix with last row -[alpha0 .. alpha_{n-1}], B = e_n, "
-        "C = [beta_k - beta_n alpha_k], D = beta_n; the LMI state feedback u = K x and its "
-        "observer use this basis"),
-    "units": {"u": "V", "y": "model output unit (deg for the platform)", "time": "s"},
-}
+#: ω·dt below which sampling is negligible for the design and the continuous (thesis) path is
+#: chosen by ``lmi.domain = "auto"`` (when no model has dead time).
+CONTINUOUS_MAX_OMEGA_DT = 0.02
 
 
 @dataclass(frozen=True)
@@ -56,14 +65,22 @@ class DesignResult:
     synthesis_doc: dict
     gains_doc: dict
     validation_doc: dict
-    certified: bool
+    ok: bool
+    failure: str | None
     timings: dict
     warnings: tuple[str, ...] = field(default=())
     name: str = "design"
 
+    @property
+    def certified(self) -> bool:
+        return self.gains_doc["lmi"]["status"] == "certified"
 
-#: Stages of a full run (4 computing stages in run_design, 2 writing stages in write_design).
-STAGES = 6
+
+# ---------------------------------------------------------------------------------------
+# progress
+# ---------------------------------------------------------------------------------------
+#: Stages of a full run (computing stages in run_design, writing stages in write_design).
+STAGES = 8
 
 
 def progress_display(*, enabled: bool = True, stream=None) -> _Progress:
@@ -72,187 +89,77 @@ def progress_display(*, enabled: bool = True, stream=None) -> _Progress:
 
 
 class _Progress:
-    """Stage lines on stderr: ``[2/6] LMI synthesis ... 1.23 s``."""
+    """Stage lines on stderr: ``[2/8] LMI synthesis ... 1.23 s``, with indented sub-steps."""
 
     def __init__(self, total: int, stream=None, enabled: bool = True):
         self.total, self.i, self.stream, self.enabled = total, 0, stream or sys.stderr, enabled
         self.timings: dict[str, float] = {}
+        self._open = False
+        self._t0 = None
 
     def _print(self, text: str, end: str = "\n") -> None:
         if self.enabled:
             print(text, end=end, flush=True, file=self.stream)
+
+    def note(self, text: str) -> None:
+        """A sub-step line (solver runs, back-offs) under the current stage."""
+        if self._open:
+            self._print("")
+            self._open = False
+        elapsed = "" if self._t0 is None else f" [{time.perf_counter() - self._t0:.1f} s]"
+        self._print(f"      {text}{elapsed}")
 
     @contextmanager
     def stage(self, name: str):
         """Context manager timing one stage (``timings[name]`` in s)."""
         self.i += 1
         self._print(f"[{self.i}/{self.total}] {name} ...", end="")
-        t0 = time.perf_counter()
+        self._open = True
+        t0 = self._t0 = time.perf_counter()
         try:
-            yield
+            yield self
         except BaseException:
-            self._print(" failed")
+            self._print(" failed" if self._open else f"      {name} failed")
+            self._open = False
             raise
         finally:
             self.timings[name] = time.perf_counter() - t0
-        self._print(f" {self.timings[name]:.2f} s")
+        self._print(f" {self.timings[name]:.2f} s" if self._open else f"      done in {self.timings[name]:.2f} s")
+        self._open = False
 
 
-def _polytope(models, cfg: DesignConfig):
-    from .lmi.polytope import Polytope
-
-    orders = [m.canonical.nstates for m in models]
-    if len(set(orders)) != 1:
-        desc = ", ".join(f"{m.name}: {n}" for m, n in zip(models, orders, strict=True))
-        raise ConfigError(
-            f"identified models have different orders ({desc}); a polytope needs one common "
-            "state dimension: fix identification.na/nb/nk in the config")
-    return Polytope.from_models([m.continuous for m in models], labels=[m.name for m in models],
-                                rho=cfg.get("polytope.rho"), state_weight=cfg.get("polytope.state_weight"))
-
-
-def _lmi(poly, cfg: DesignConfig):
-    from .lmi.regions import Region
-    from .lmi.synthesis import Objective, synthesize_observer, synthesize_polytope
-
-    region = Region.from_spec(cfg.section("lmi.region"), source="config: key 'lmi.region'")
-    objective = Objective.from_spec(cfg.section("lmi.objective"), has_h2=poly.has_h2)
-    res = synthesize_polytope(poly, region=region, objective=objective, solver=cfg.get("lmi.solver"))
-    obs_region = Region.from_spec(cfg.section("lmi.observer"), source="config: key 'lmi.observer'",
-                                  defaults={})
-    obs = synthesize_observer(poly, region=obs_region, solver=cfg.get("lmi.solver"))
-    return res, obs
+# ---------------------------------------------------------------------------------------
+# warnings: every warning of every library reaches the user
+# ---------------------------------------------------------------------------------------
+@contextmanager
+def _capture_warnings(sink: list):
+    """Record every warning raised inside (any category), as ``"<Category>: message"`` texts
+    (DesignerWarnings without the prefix), in order, without duplicates."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            for w in caught:
+                text = str(w.message)
+                if not issubclass(w.category, DesignerWarning):
+                    text = f"{w.category.__name__} from {_module_of(w.filename)}: {text}"
+                sink.append(text)
 
 
-def _nominal_model(poly):
-    """Observer model: the centre of the polytope (mean of the vertex matrices)."""
-    A = np.mean([v.A for v in poly.vertices], axis=0)
-    B = np.mean([v.B2 for v in poly.vertices], axis=0)
-    C = np.mean([v.measurement for v in poly.vertices], axis=0)
-    D = np.mean([v.D12 for v in poly.vertices], axis=0)
-    return A, B, C, D
+def _module_of(filename: str) -> str:
+    parts = filename.replace("\\", "/").split("/")
+    for root in ("site-packages", "designer", "identification", "reports"):
+        if root in parts:
+            i = parts.index(root)
+            tail = parts[i + 1:] if root == "site-packages" else parts[i:]
+            return ".".join(tail).removesuffix(".py")
+    return parts[-1]
 
 
-def _lmi_section(res, obs, poly, dt):
-    from .runtime import lmi_observer_zoh
-
-    A, B, C, D = _nominal_model(poly)
-    section = {"certified": False, "status": res.status, "observer_status": obs.status,
-               "K": None if res.K is None else res.K, "bounds": dict(res.bounds)}
-    if res.K is not None and obs.L is not None:
-        Phi, Gamma = lmi_observer_zoh(A, B, C, D, obs.L, dt, input_memory=True)
-        section["observer"] = {"L": obs.L, "A": A, "B": B, "C": C, "D": D, "Phi": Phi,
-                               "Gamma": Gamma, "discretization": "zoh", "input_memory": True,
-                               "model": "centre of the polytope (mean of the vertex matrices)"}
-    return section
-
-
-def _sampled_loop_radius(plants, gains: dict, dt: float) -> np.ndarray:
-    """Spectral radius of the sampled LMI output-feedback loop (no saturation), per plant.
-
-    The controller is the deployable one (:class:`designer.runtime.Controller` built from
-    ``gains``), with the runtime's timing: ``u[k] = K x̂[k]``, then the sample
-    ``e[k] = C x[k] + D u[k−1]`` advances ``x̂[k+1] = Φ x̂[k] + Γ [u[k]; e[k]]``; the plant is
-    ZOH-discretized. Loop state ``[x; x̂; u[k−1]]``.
-    """
-    from .runtime import Controller
-    from .simulation.plants import zoh_batch
-
-    p = Controller.from_dict(gains, kind="lmi").params
-    K = p["K"].reshape(1, -1)
-    Phi, G = p["Phi"], p["Gamma"]
-    Gu, Ge = G[:, :1], G[:, 1:]
-    m = Phi.shape[0]
-    Ads, Bds = zoh_batch(plants.A, plants.B, dt)
-    radii = []
-    for Ad, Bd, C, D in zip(Ads, Bds, plants.C, plants.D, strict=True):
-        n = Ad.shape[0]
-        M = np.block([
-            [Ad, Bd @ K, np.zeros((n, 1))],
-            [Ge @ C, Phi + Gu @ K, Ge @ D],
-            [np.zeros((1, n)), K, np.zeros((1, 1))],
-        ])
-        assert M.shape == (n + m + 1, n + m + 1)
-        radii.append(float(np.max(np.abs(np.linalg.eigvals(M)))))
-    return np.array(radii)
-
-
-def _rfl_design(models, cfg: DesignConfig):
-    from .control.laws import chain_gains, choose_relative_degree, rfl_section
-
-    names = [m.name for m in models]
-    band = tuple(cfg.get("rfl.band"))
-    nominal = cfg.get("rfl.nominal")
-    nominal_idx = names.index(nominal) if nominal is not None else None
-    choice = choose_relative_degree([m.continuous for m in models], band=band, nominal=nominal_idx,
-                                    names=names, warn=False)
-    r = choice.r if cfg.get("rfl.relative_degree") == "auto" else int(cfg.get("rfl.relative_degree"))
-    b0s = np.array([res.fit(r).b0 for res in choice.fits])  # fitted b0 of every model at r
-    if cfg.get("rfl.b0") == "auto":
-        b0 = float(b0s[nominal_idx]) if nominal_idx is not None else float(np.median(b0s))
-    else:
-        b0 = float(cfg.get("rfl.b0"))
-    poles = cfg.get("rfl.poles")[:r]
-    k = chain_gains(poles)
-    order = cfg.get("rfl.observer_order") or r + 1
-    section = rfl_section(relative_degree=r, b0=b0, k=k, order=order, L=cfg.get("rfl.lipschitz"),
-                          substeps=cfg.get("rfl.substeps"))
-    section["poles"] = list(poles)
-    section["band"] = list(band)
-    section["chain_fit"] = [
-        {"model": name, "r": f.r, "b0": f.b0, "fit_percent": f.fit_percent}
-        for name, res in zip(names, choice.fits, strict=True) for f in res.fits]
-    section["b0_per_model"] = b0s.tolist()
-    section["selection"] = "auto" if cfg.get("rfl.relative_degree") == "auto" else "config"
-    return section, choice
-
-
-def _thesis_rfl_section(models, cfg: DesignConfig, nominal_idx: int):
-    from .control.laws import chain_gains, rfl_section
-
-    m = models[nominal_idx].continuous
-    b0 = float((m.C @ m.A @ m.A @ m.B).item())
-    sec = rfl_section(relative_degree=THESIS_RFL["relative_degree"], b0=b0,
-                      k=chain_gains(THESIS_RFL["poles"]), order=3, L=cfg.get("rfl.lipschitz"),
-                      lambdas=THESIS_RFL["lambda"], lambda_form="recursive",
-                      substeps=cfg.get("rfl.substeps"))
-    sec["poles"] = list(THESIS_RFL["poles"])
-    sec["b0_source"] = f"C A^2 B of model '{models[nominal_idx].name}' (thesis section 5.7.2)"
-    return sec
-
-
-def _assumption_checks(models, choice, rfl, radii, dt):
-    checks = []
-    for m in models:
-        an = m.analysis
-        rhp = an.zeros[an.zeros.real >= 0]
-        checks.append({"check": "minimum phase", "model": m.name, "ok": bool(an.minimum_phase),
-                       "detail": "no zeros in the closed right half-plane" if an.minimum_phase else
-                       "zeros at " + ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in rhp) + " rad/s"})
-    r = rfl["relative_degree"]
-    for name, res, b0m in zip([m.name for m in models], choice.fits, rfl["b0_per_model"], strict=True):
-        f = res.fit(r)
-        checks.append({"check": f"chain fit y^({r}) = f + b0 u", "model": name,
-                       "ok": bool(f.fit_percent >= 65.0),
-                       "detail": f"fit {f.fit_percent:.1f} % over {rfl['band'][0]:g}-{rfl['band'][1]:g} "
-                                 f"rad/s, b0 = {b0m:.4g}"})
-        same_sign = np.sign(b0m) == np.sign(rfl["b0"])
-        ratio = b0m / rfl["b0"]
-        checks.append({"check": "b0 sign and ratio", "model": name,
-                       "ok": bool(same_sign and 0 < ratio < 2),
-                       "detail": f"b/b0 = {ratio:.3g} (RFL needs the same sign and roughly 0 < b/b0 < 2)"})
-    checks.append({"check": "HOSM observer Lipschitz constant", "model": "all", "ok": True,
-                   "detail": f"L = {rfl['observer']['L']:g} (config rfl.lipschitz), observer order "
-                             f"{rfl['observer']['order']}, {rfl['observer']['discretization']} "
-                             "discretization"})
-    if radii is not None:
-        worst = float(radii.max())
-        checks.append({"check": "sampled LMI output-feedback loop stable (linear, no saturation)",
-                       "model": f"{len(radii)} plants (vertices + interior)", "ok": bool(worst < 1.0),
-                       "detail": f"max spectral radius {worst:.5f} of the sampled loop at dt = {dt:g} s"})
-    return checks
-
-
+# ---------------------------------------------------------------------------------------
+# stage 1: identification
+# ---------------------------------------------------------------------------------------
 def _identify(cfg: DesignConfig):
     entries = cfg.recordings
     with_val = [e.validation is not None for e in entries]
@@ -274,91 +181,544 @@ def _identify(cfg: DesignConfig):
     return models, notes
 
 
+# ---------------------------------------------------------------------------------------
+# stage 2-3: domain, polytope, LMI synthesis, observer
+# ---------------------------------------------------------------------------------------
+def choose_domain(values: dict, models, derived) -> tuple[str, str]:
+    """``(domain, reason)``: the configured domain, or the automatic choice with its reason."""
+    dom = values["lmi.domain"]
+    if dom != "auto":
+        return dom, "set in the config (lmi.domain)"
+    dt = values["controller.dt"]
+    delayed = [m.name for m in models if (getattr(m, "dead_time_s", 0.0) or 0.0) > 0]
+    if delayed:
+        return "discrete", (f"model(s) {', '.join(delayed)} have dead time, which the discrete design keeps "
+                            "exactly as delay states")
+    speeds = [derived.values.get("_omega_target"), _num(values["lmi.region.alpha"])]
+    w = max((x for x in speeds if x), default=0.0)
+    if w * dt > CONTINUOUS_MAX_OMEGA_DT:
+        return "discrete", (f"the target closed-loop speed {w:.4g} rad/s times dt = {dt:g} s is "
+                            f"{w * dt:.3g} > {CONTINUOUS_MAX_OMEGA_DT}: sampling matters, design at the "
+                            "controller rate")
+    return "continuous", (f"no dead time and target speed x dt = {w * dt:.3g} <= {CONTINUOUS_MAX_OMEGA_DT}: "
+                          "sampling is negligible, the continuous (thesis) path is used")
+
+
+def _num(x):
+    return None if x is None or x == NONE else float(x)
+
+
+def _region_spec(values: dict, prefix: str) -> dict:
+    spec = {}
+    for key in ("alpha", "disk_radius", "min_damping"):
+        spec[key] = _num(values.get(f"{prefix}.{key}"))
+    if prefix == "lmi.region":
+        spec["disk_center"] = values["lmi.region.disk_center"] if spec["disk_radius"] is not None else None
+    return spec
+
+
+def _scales(values) -> tuple[float, float]:
+    return float(values["polytope.input_scale"]), float(values["polytope.output_scale"])
+
+
+def _scaled_continuous(sys_, su: float, sy: float):
+    import control
+
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (sys_.A, sys_.B, sys_.C, sys_.D))
+    return control.ss(A, B * su, C / sy, D * su / sy)
+
+
+def _scaled_sampled(sm, su: float, sy: float):
+    from dataclasses import replace
+
+    return replace(sm, Gamma=sm.Gamma * su, H=sm.H / sy, J=sm.J * su / sy)
+
+
+def _build_polytope(models, values, domain):
+    """Polytope of the normalized models in one common, well-conditioned basis."""
+    from .lmi.polytope import Polytope
+
+    su, sy = _scales(values)
+    labels = [m.name for m in models]
+    orders = [m.canonical.nstates for m in models]
+    if len(set(orders)) != 1:
+        desc = ", ".join(f"{m.name}: {n}" for m, n in zip(models, orders, strict=True))
+        raise ConfigError(f"identified models have different orders ({desc}); a polytope needs one common "
+                          "state dimension: fix identification.na/nb/nk in the config")
+    rho, w = values["polytope.rho"], values["polytope.state_weight"]
+    if domain == "continuous":
+        return Polytope.from_models([_scaled_continuous(m.continuous, su, sy) for m in models],
+                                    labels=labels, rho=rho, state_weight=w)
+    dt = values["controller.dt"]
+    sms = [_scaled_sampled(m.sampled(dt), su, sy) for m in models]
+    mem = max(s.memory for s in sms)
+    sms = [s.padded(mem) for s in sms]
+    return Polytope.from_sampled(sms, labels=labels, rho=rho, state_weight=w)
+
+
+def _objective(values, poly):
+    from .lmi.synthesis import Objective
+
+    return Objective.from_spec({"hinf_weight": values["lmi.objective.hinf_weight"],
+                                "h2_weight": values["lmi.objective.h2_weight"]}, has_h2=poly.has_h2)
+
+
+def _lmi_design(models, values, domain, derived, prog):
+    """State feedback (with integrator) and observer; derived regions back off when infeasible."""
+    from .lmi.regions import Region
+    from .lmi.synthesis import synthesize_observer, synthesize_polytope
+
+    poly = _build_polytope(models, values, domain)
+    design_poly = poly.with_integrator(values["lmi.integrator_weight"]) if values["lmi.integral_action"] \
+        else poly
+    objective = _objective(values, design_poly)
+    kw = dict(solver=values["lmi.solver"], progress=prog.note)
+    if values["lmi.max_gain"] != NONE:
+        kw["max_gain"] = float(values["lmi.max_gain"])
+    kw["gain_tolerance"] = values["lmi.gain_tolerance"]
+
+    def solve(prefix, spec):
+        region = Region.from_spec(spec, source=f"config: key '{prefix}'")
+        if prefix == "lmi.region":
+            return synthesize_polytope(design_poly, region=region, objective=objective, key_prefix=prefix, **kw)
+        return synthesize_observer(poly, region=region, solver=values["lmi.solver"], progress=prog.note,
+                                   key_prefix=prefix)
+
+    out = {}
+    for prefix in ("lmi.region", "lmi.observer"):
+        spec = _region_spec(values, prefix)
+        res = solve(prefix, spec)
+        derived_alpha = f"{prefix}.alpha" in derived.values
+        if res.status == "infeasible" and derived_alpha and spec["alpha"]:
+            best = (res.diagnostics or {}).get("largest_feasible_alpha")
+            if best is not None and best > 0:
+                new = 0.8 * best
+                prog.note(f"{prefix}: derived alpha {spec['alpha']:.4g} is infeasible; backing off to "
+                          f"0.8 x the largest feasible {best:.4g}")
+                spec = {**spec, "alpha": new}
+                derived.set(f"{prefix}.alpha", new, derived.rules[f"{prefix}.alpha"] + f"; infeasible, backed "
+                            f"off to 0.8 x the largest feasible decay rate {best:.4g}")
+                values[f"{prefix}.alpha"] = new
+                res = solve(prefix, spec)
+        out[prefix] = res
+    return poly, design_poly, out["lmi.region"], out["lmi.observer"]
+
+
+# ---------------------------------------------------------------------------------------
+# stage 4: the deployed controller and its certificate
+# ---------------------------------------------------------------------------------------
+def _vertex_models_physical(poly, values, domain):
+    """Vertex plants in deviation units of the sensor and actuator, common basis:
+    ``(A, B, C, D)`` continuous or ``(A, B, C)`` sampled triples."""
+    su, sy = _scales(values)
+    out = []
+    for v in poly.vertices:
+        if domain == "continuous":
+            out.append((v.A, v.B2 / su, v.measurement * sy, v.D12 * sy / su))
+        else:
+            out.append((v.A, v.B2 / su, v.measurement * sy))
+    return out
+
+
+def _sampled_triples(vertices, dt, domain):
+    """Strictly proper sampled triples of the vertex plants (the plants the loop really sees)."""
+    from identification.sampled import SampledModel
+
+    if domain == "discrete":
+        return [tuple(np.asarray(x, dtype=float) for x in v) for v in vertices]
+    return [SampledModel.from_continuous(A, B, C, D, dt).augmented() for A, B, C, D in vertices]
+
+
+def _deployed_section(poly, res, obs, values, domain) -> dict | None:
+    """The runtime's ``lmi.controller`` section (physical deviation units) or None."""
+    from .control.deploy import continuous_controller, discrete_controller, unnormalized
+
+    if res.K is None or obs.L is None:
+        return None
+    su, sy = _scales(values)
+    dt = values["controller.dt"]
+    K = np.asarray(res.K, dtype=float).reshape(1, -1)
+    if domain == "continuous":
+        A, B, C, D = poly.centre()
+        sec = continuous_controller(A, B, C, D, L=obs.L, K=K, dt=dt, integrator=values["lmi.integral_action"])
+    else:
+        sec = discrete_controller(poly.centre_sampled(), L=obs.L, K=K, dt=dt,
+                                  integrator=values["lmi.integral_action"])
+    return unnormalized(sec, input_scale=su, output_scale=sy)
+
+
+def _loop_certificate(section, vertices, values, domain, labels):
+    """Certificate of the deployed loop over the polytope (analysis.loop)."""
+    from .analysis.loop import certify_affine_family, certify_sampled_continuous
+    from .control.deploy import closed_loop_matrix
+
+    dt = values["controller.dt"]
+    triples = _sampled_triples(vertices, dt, domain)
+    Ms = [closed_loop_matrix(t, section) for t in triples]
+    cert = certify_affine_family(Ms, labels=labels,
+                                 loop="sampled output-feedback LMI loop as the runtime runs it "
+                                      "(observer, integrator and input memory; no saturation)",
+                                 plants=f"the {domain} polytope of the {len(labels)} "
+                                        f"{'sampled vertex models' if domain == 'discrete' else 'ZOH-sampled vertex models'}")
+    extra = None
+    if domain == "continuous" and cert.proved:
+        extra = certify_sampled_continuous(vertices, section, dt=dt, labels=labels, P=cert.P)
+    return cert, extra, Ms
+
+
+def _robustness(section, plants, values):
+    """Margins and peak sensitivities of the deployed LMI loop per plant (analysis.margins)."""
+    from .analysis.margins import loop_margins
+    from .control.deploy import controller_state_space
+
+    ctrl = controller_state_space(section, values["controller.dt"])
+    rows, curves, poles = [], [], []
+    for lab, triple in plants:
+        m = loop_margins(triple, ctrl, dt=values["controller.dt"])
+        rows.append({"plant": lab, **m.figures()})
+        curves.append({"plant": lab, **m.curves()})
+        poles.append({"plant": lab, "poles": m.closed_loop_poles})
+    return rows, curves, poles
+
+
+# ---------------------------------------------------------------------------------------
+# stage 5: RFL
+# ---------------------------------------------------------------------------------------
+def _rfl_design(models, values):
+    from .control.laws import chain_gains, choose_relative_degree, rfl_section
+    from .defaults import derive_lipschitz
+
+    names = [m.name for m in models]
+    band = tuple(values["rfl.band"])
+    nominal = values["rfl.nominal"]
+    nominal_idx = names.index(nominal) if nominal is not None else None
+    choice = choose_relative_degree([m.continuous for m in models], band=band, nominal=nominal_idx,
+                                    names=names, warn=False)
+    r = choice.r if values["rfl.relative_degree"] is None else int(values["rfl.relative_degree"])
+    b0s = np.array([res.fit(r).b0 for res in choice.fits])
+    if values["rfl.b0"] is None:
+        b0 = float(b0s[nominal_idx]) if nominal_idx is not None else float(np.median(b0s))
+    else:
+        b0 = float(values["rfl.b0"])
+    poles = values["rfl.poles"][:r]
+    k = chain_gains(poles)
+    order = values["rfl.observer_order"] or r + 1
+    L, L_rule = values["rfl.lipschitz"], None
+    if L is None:
+        u_half = 0.5 * (values["controller.u_max"] - values["controller.u_min"])
+        L, L_rule = derive_lipschitz(b0, u_half, abs(poles[0]))
+    section = rfl_section(relative_degree=r, b0=b0, k=k, order=order, L=L, substeps=values["rfl.substeps"])
+    section["poles"] = list(poles)
+    section["band"] = list(band)
+    section["chain_fit"] = [
+        {"model": name, "r": f.r, "b0": f.b0, "fit_percent": f.fit_percent}
+        for name, res in zip(names, choice.fits, strict=True) for f in res.fits]
+    section["b0_per_model"] = b0s.tolist()
+    section["selection"] = "auto" if values["rfl.relative_degree"] is None else "config"
+    return section, choice, L_rule
+
+
+def _thesis_rfl_section(models, values, nominal_idx: int):
+    from .control.laws import chain_gains, rfl_section
+
+    m = models[nominal_idx].continuous
+    b0 = float((m.C @ m.A @ m.A @ m.B).item())
+    L = values["rfl.lipschitz"] if values["rfl.lipschitz"] is not None else 50.0
+    sec = rfl_section(relative_degree=THESIS_RFL["relative_degree"], b0=b0,
+                      k=chain_gains(THESIS_RFL["poles"]), order=3, L=L,
+                      lambdas=THESIS_RFL["lambda"], lambda_form="recursive", substeps=values["rfl.substeps"])
+    sec["poles"] = list(THESIS_RFL["poles"])
+    sec["b0_source"] = f"C A^2 B of model '{models[nominal_idx].name}' (thesis section 5.7.2)"
+    return sec
+
+
+def _assumption_checks(models, choice, rfl):
+    checks = []
+    for m in models:
+        an = m.analysis
+        rhp = an.zeros[an.zeros.real >= 0]
+        checks.append({"check": "minimum phase", "model": m.name, "ok": bool(an.minimum_phase),
+                       "detail": "no zeros in the closed right half-plane" if an.minimum_phase else
+                       "zeros at " + ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in rhp) + " rad/s"})
+    r = rfl["relative_degree"]
+    for name, res, b0m in zip([m.name for m in models], choice.fits, rfl["b0_per_model"], strict=True):
+        f = res.fit(r)
+        checks.append({"check": f"chain fit y^({r}) = f + b0 u", "model": name,
+                       "ok": bool(f.fit_percent >= 65.0),
+                       "detail": f"fit {f.fit_percent:.1f} % over {rfl['band'][0]:.4g}-{rfl['band'][1]:.4g} "
+                                 f"rad/s, b0 = {b0m:.4g}"})
+        same_sign = np.sign(b0m) == np.sign(rfl["b0"])
+        ratio = b0m / rfl["b0"]
+        checks.append({"check": "b0 sign and ratio", "model": name,
+                       "ok": bool(same_sign and 0 < ratio < 2),
+                       "detail": f"b/b0 = {ratio:.3g} (RFL needs the same sign and roughly 0 < b/b0 < 2)"})
+    return checks
+
+
+# ---------------------------------------------------------------------------------------
+# stage 6: scenarios, requirements, validation
+# ---------------------------------------------------------------------------------------
+def _closed_loop_speed(Ms, curves, dt, values, derived):
+    """(sigma_cl, rule, omega_bw, rule) of the deployed LMI loop, or from the region."""
+    if Ms:
+        radii = [float(np.max(np.abs(np.linalg.eigvals(M)))) for M in Ms]
+        worst = max(radii)
+        if 0 < worst < 1:
+            sigma = -math.log(worst) / dt
+            srule = (f"slowest pole of the deployed LMI loop over the vertices (|z| = {worst:.6g}, "
+                     f"sigma = -ln|z|/dt)")
+        else:
+            sigma, srule = None, None
+    else:
+        sigma, srule = None, None
+    wbw, brule = None, None
+    for c in curves or []:
+        w, s = np.asarray(c.get("w", []), float), np.asarray(c.get("S_mag_db", []), float)
+        above = np.flatnonzero(s >= -3.0)
+        if w.size and above.size:
+            wbw = float(w[above[0]]) if wbw is None else min(wbw, float(w[above[0]]))
+    if wbw is not None:
+        brule = "lowest frequency where |S| reaches -3 dB, over the vertices"
+    a = _num(values["lmi.region.alpha"]) or derived.values.get("_omega_target") or 1.0
+    if sigma is None:
+        sigma, srule = a, f"the region's decay rate {a:.4g} 1/s (no deployed LMI loop to measure)"
+    if wbw is None:
+        wbw = derived.values.get("_omega_target") or a
+        brule = "the target closed-loop speed (no deployed LMI loop to measure)"
+    return sigma, srule, wbw, brule
+
+
+def _scenarios_and_limits(cfg, values, derived, models, sigma, srule, wbw, brule):
+    from .defaults import derive_requirements, derive_scenarios, plant_facts
+    from .simulation.scenarios import Scenario
+
+    facts = plant_facts(models)
+    if cfg.scenarios is not None:
+        dicts = [dict(s) for s in cfg.scenarios]
+        for s in dicts:
+            s.setdefault("onset_s", 0.0 if s["kind"] == "sine" else max(10 * values["controller.dt"], 2.0 / sigma))
+            s.setdefault("duration_s", s["onset_s"] + (max(6.0 / s["frequency_hz"], 12.0 / sigma)
+                                                       if s["kind"] == "sine" else 12.0 / sigma))
+    else:
+        dicts, rules = derive_scenarios(values, facts, sigma_cl=sigma, omega_bw=wbw, sigma_rule=srule,
+                                        bw_rule=brule)
+        for name, rule in rules.items():
+            derived.set(f"validation.scenarios.{name}", next(d for d in dicts if d["name"] == name), rule)
+    a_region = _num(values["lmi.region.alpha"]) or 0.0
+    a_obs = _num(values["lmi.observer.alpha"]) or a_region
+    alpha_eff = min(x for x in (a_region, a_obs, sigma) if x and x > 0) if any(
+        x and x > 0 for x in (a_region, a_obs, sigma)) else sigma
+    limits, rules = derive_requirements(values, dicts, alpha_eff=alpha_eff,
+                                        alpha_rule="the slowest of the region's, the observer's and the "
+                                                   "deployed loop's decay rates")
+    user = cfg.requirements or {}
+    for sc in dicts:
+        given = user.get(sc["name"], {})
+        for key, val in given.items():
+            limits["scenarios"][sc["name"]][key] = None if val == NONE else val
+            rules["scenarios"][sc["name"]][key] = "set in the config"
+    for key in ("min_disk_margin", "noise_to_control_gain"):
+        val = values.get(f"requirements.{key}")
+        if val is not None:
+            limits["loop"][key] = None if val == NONE else val
+            rules["loop"][key] = "set in the config"
+    scenarios = [Scenario.from_dict(d, noise_std=values["validation.noise_std"]) for d in dicts]
+    return scenarios, limits, rules
+
+
 def _controllers(gains: dict, rfl: dict, thesis: dict | None):
     """(name, kind, gains document, description) of every controller to validate."""
     out = []
-    if "observer" in gains["lmi"]:
+    if gains["lmi"].get("controller") is not None:
         out.append(("lmi", "lmi", gains,
-                    "LMI state feedback (mixed H2/Hinf + pole region) with the robust Luenberger observer"))
-    poles = ", ".join(f"{p:g}" for p in rfl["poles"])
+                    "LMI state feedback (mixed H2/Hinf + pole region, integral action) with the robust observer"))
+    poles = ", ".join(f"{p:.4g}" for p in rfl["poles"])
     out.append(("rfl", "rfl", gains,
                 f"RFL, r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, poles {poles}, HOSM observer"))
     if thesis is not None:
         out.append(("rfl_thesis", "rfl", {**gains, "rfl": thesis},
-                    "thesis section 5.7.2: RFL r = 3, b0 = C A^2 B, poles -8, -10, -12, "
-                    "observer gains of eq. 5.7.2"))
+                    "thesis section 5.7.2: RFL r = 3, b0 = C A^2 B, poles -8, -10, -12, observer gains of eq. 5.7.2"))
     return out
 
 
-def _scenarios(cfg: DesignConfig):
-    from .simulation.scenarios import default_scenarios
+# ---------------------------------------------------------------------------------------
+# run
+# ---------------------------------------------------------------------------------------
+def _lmi_status(res, obs, cert) -> tuple[str, dict]:
+    stages = {"synthesis": res.status, "observer": obs.status,
+              "deployed_loop": "not checked" if cert is None else ("proved" if cert.proved else "not proved")}
+    if res.status != "certified":
+        status = res.status
+    elif obs.status != "certified":
+        status = "uncertified" if obs.status in ("uncertified", "infeasible") else obs.status
+    elif cert is None or not cert.proved:
+        status = "uncertified"
+    else:
+        status = "certified"
+    return status, stages
 
-    keys = ("step_amplitude", "step_duration_s", "sine_amplitude", "sine_frequency_hz",
-            "sine_duration_s", "noise_std")
-    return default_scenarios(**{k: cfg.get(f"validation.{k}") for k in keys})
+
+def _failure_line(lmi_sec, verdicts, res, obs, cert) -> str | None:
+    """One line naming the check that failed, with its value (None when the design holds)."""
+    if lmi_sec["status"] != "certified":
+        if res.status != "certified":
+            hints = (res.diagnostics or {}).get("suggestions") or []
+            failed = (res.diagnostics or {}).get("failed_checks") or []
+            what = f"LMI state-feedback synthesis {res.status}" + (f" (failed checks: {', '.join(failed)})"
+                                                                   if failed else "")
+            return what + (f"; {hints[0]}" if hints else "")
+        if obs.status != "certified":
+            hints = (obs.diagnostics or {}).get("suggestions") or []
+            return f"LMI observer synthesis {obs.status}" + (f"; {hints[0]}" if hints else "")
+        return ("LMI deployed loop not proved stable on the polytope: "
+                + (cert.summary() if cert is not None else "no certificate"))
+    v = verdicts.get("lmi")
+    if v is not None and not v["pass"]:
+        f = v["failed"][0]
+        more = len(v["failed"]) - 1
+        return (f"LMI controller fails requirement '{f['requirement']}' in scenario '{f['scenario']}' on "
+                f"plant '{f['plant']}': {f['value']:.4g} vs limit {f['limit']:.4g}"
+                + (f" (and {more} more failures)" if more else ""))
+    return None
 
 
-def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> DesignResult:
+def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=None) -> DesignResult:
     """Run the whole pipeline in memory. See the module docstring.
 
     ``progress`` (from :func:`progress_display`) prints one line per stage; None is silent.
+    ``models`` (identified models of ``cfg.recordings``) skips the identification (sweeps).
     """
+    from . import budget
+    from .defaults import derive_defaults
     from .simulation.scenarios import interior_plants, run_validation_suite
 
     prog = progress or _Progress(STAGES, enabled=False)
-    dt = cfg.get("controller.dt")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", DesignerWarning)
-        with prog.stage("identification"):
-            models, notes = _identify(cfg)
-        with prog.stage("LMI synthesis (state feedback + observer) and certification"):
-            poly = _polytope(models, cfg)
-            res, obs = _lmi(poly, cfg)
-            lmi_section = _lmi_section(res, obs, poly, dt)
+    found: list[str] = []
+    with _capture_warnings(found):
+        notes = []
+        if models is None:
+            with prog.stage("identification"):
+                models, notes = _identify(cfg)
+        values, derived = derive_defaults(cfg, models)
+        budget.check_design(cfg, values, models)
+        dt = values["controller.dt"]
+        domain, domain_rule = choose_domain(values, models, derived)
+        derived.set("lmi.domain", domain, domain_rule)
+        with prog.stage(f"LMI synthesis ({domain}) and observer"):
+            poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog)
+        labels = poly.labels
+        vertices = _vertex_models_physical(poly, values, domain)
+        section = _deployed_section(poly, res, obs, values, domain)
+        cert = extra_cert = None
+        Ms, rob_rows, curves, zpoles = [], [], [], []
+        with prog.stage("deployed-loop certificate and robustness"):
+            if section is not None:
+                cert, extra_cert, Ms = _loop_certificate(section, vertices, values, domain, labels)
+                rob_rows, curves, zpoles = _robustness(
+                    section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values)
+        status, stages = _lmi_status(res, obs, cert)
         with prog.stage("robust feedback linearization design"):
-            rfl, choice = _rfl_design(models, cfg)
+            rfl, choice, L_rule = _rfl_design(models, values)
+            if L_rule:
+                derived.set("rfl.lipschitz", rfl["observer"]["L"], L_rule)
             names = [m.name for m in models]
-            nominal = cfg.get("rfl.nominal")
+            nominal = values["rfl.nominal"]
             nominal_idx = names.index(nominal) if nominal else 0
-            thesis = _thesis_rfl_section(models, cfg, nominal_idx) if cfg.get("rfl.compare_thesis") else None
+            thesis = _thesis_rfl_section(models, values, nominal_idx) if values["rfl.compare_thesis"] else None
+        sigma, srule, wbw, brule = _closed_loop_speed(Ms, curves, dt, values, derived)
+        scenarios, limits, limit_rules = _scenarios_and_limits(cfg, values, derived, models, sigma, srule,
+                                                               wbw, brule)
+        budget.check_validation(values, scenarios, n_plants=len(labels) + values["validation.interior_points"],
+                                n_controllers=2 + (thesis is not None))
+        gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
+                                extra_cert, rfl)
         with prog.stage("closed-loop validation"):
-            plants = interior_plants([(v.A, v.B2, v.measurement, v.D12) for v in poly.vertices],
-                                     poly.labels, count=cfg.get("validation.interior_points"),
-                                     seed=cfg.get("validation.seed"))
-            actuator = {"u_min": cfg.get("controller.u_min"), "u_max": cfg.get("controller.u_max")}
-            gains = {"dt": dt, "actuator": actuator, "plant_basis": PLANT_BASIS, "lmi": lmi_section,
-                     "rfl": rfl}
-            radii = None
-            if "observer" in lmi_section:
-                radii = _sampled_loop_radius(plants, gains, dt)
-                lmi_section["sampled_loop"] = {
-                    "max_spectral_radius": float(radii.max()), "plants": len(radii),
-                    "unstable_plants": [lab for lab, r in zip(plants.labels, radii, strict=True) if r >= 1.0],
-                    "stable": bool(radii.max() < 1.0)}
-                lmi_section["certified"] = bool(res.status == "certified" and obs.certified
-                                                and radii.max() < 1.0)
-            validation = run_validation_suite(plants, _controllers(gains, rfl, thesis), _scenarios(cfg),
-                                              seed=cfg.get("validation.seed"))
-            validation["assumptions"] = _assumption_checks(models, choice, rfl, radii, dt)
-            if thesis is not None:
-                validation["thesis_rfl"] = thesis
-            validation["verdict"] = _verdict(validation)
-    found = [str(w.message) for w in caught if issubclass(w.category, DesignerWarning)]
-    found += list(res.warnings) + notes + [f"RFL: {w}" for w in choice.warnings]
+            plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
+                                     seed=values["validation.seed"])
+            loop_rows = {"lmi": rob_rows} if rob_rows else {}
+            validation = run_validation_suite(plants, _controllers(gains, rfl, thesis), scenarios,
+                                              seed=values["validation.seed"], limits=limits["scenarios"],
+                                              loop_rows=loop_rows, loop_limits=limits["loop"])
+    verdicts = validation["verdict"]
+    if section is None:
+        verdicts["lmi"] = {"pass": False, "failed": [{"requirement": "a deployable LMI controller",
+                                                       "scenario": "design", "plant": "all", "value": math.nan,
+                                                       "limit": math.nan, "ratio": math.inf}],
+                           "worst": None, "checked": 0}
+    validation["requirements"] = {"limits": limits, "rules": limit_rules}
+    validation["robustness"] = {"lmi": rob_rows} if rob_rows else {}
+    validation["frequency"] = {"lmi": curves} if curves else {}
+    validation["z_poles"] = {"lmi": zpoles} if zpoles else {}
+    validation["assumptions"] = _assumption_checks(models, choice, rfl)
+    validation["derived"] = derived.to_dict()
+    validation["units"] = _units(values)
+    if thesis is not None:
+        validation["thesis_rfl"] = thesis
+    found += list(res.warnings) + list(obs.warnings if hasattr(obs, "warnings") else ()) + notes
+    found += [f"RFL: {w}" for w in choice.warnings]
     found += _saturation_warnings(validation["summary"])
-    if not lmi_section["certified"]:
-        loop = lmi_section.get("sampled_loop")
-        found.append(f"LMI design is not certified (synthesis: {res.status}, observer: {obs.status}"
-                     + ("" if loop is None else ", sampled output-feedback loop: max spectral radius "
-                        f"{loop['max_spectral_radius']:.4f} on {len(loop['unstable_plants'])} of "
-                        f"{loop['plants']} plants >= 1") + ")")
-    validation["warnings"] = list(dict.fromkeys(found))
+    failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
+    for name, v in verdicts.items():
+        if not v["pass"] and name != "lmi":
+            f = v["failed"][0]
+            found.append(f"controller '{name}' fails requirement '{f['requirement']}' in scenario "
+                         f"'{f['scenario']}' on plant '{f['plant']}' ({f['value']:.4g} vs {f['limit']:.4g})"
+                         + (f" and {len(v['failed']) - 1} more" if len(v["failed"]) > 1 else ""))
+    warns = list(dict.fromkeys(found))
+    validation["warnings"] = warns
+    gains["verdict"] = {k: {"pass": v["pass"], "failures": len(v["failed"]), "worst": v["worst"]}
+                        for k, v in verdicts.items()}
+    gains["warnings"] = warns
+    from .runtime import gains_checksum
+
+    gains["checksum"] = {"algorithm": "sha256", "value": gains_checksum(gains)}
     synthesis_doc = res.to_dict()
     synthesis_doc["observer"] = obs.to_dict()
-    gains["provenance"] = _provenance(cfg, models)
-    return DesignResult(models=tuple(models), models_doc=models_document(models), synthesis_doc=synthesis_doc,
-                        gains_doc=gains, validation_doc=validation, certified=bool(lmi_section["certified"]),
-                        timings=prog.timings, warnings=tuple(validation["warnings"]), name=cfg.get("name"))
+    synthesis_doc["domain"] = {"domain": domain, "rule": domain_rule}
+    if cert is not None:
+        synthesis_doc["deployed_loop"] = cert.to_dict()
+        if extra_cert is not None:
+            synthesis_doc["deployed_loop"]["continuous_polytope"] = extra_cert.to_dict()
+    models_doc = models_document(models)
+    models_doc["units"] = _units(values)
+    return DesignResult(models=tuple(models), models_doc=models_doc, synthesis_doc=synthesis_doc,
+                        gains_doc=gains, validation_doc=validation, ok=failure is None, failure=failure,
+                        timings=prog.timings, warnings=tuple(warns), name=cfg.get("name"))
+
+
+def _units(values) -> dict:
+    return {"input": values["units.input"], "output": values["units.output"], "time": "s"}
+
+
+def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, extra, rfl):
+    proved = cert is not None and cert.proved
+    lmi = {"status": status, "domain": domain, "stages": stages, "bounds": dict(res.bounds),
+           "controller": section,
+           "design": {"K": None if res.K is None else np.asarray(res.K).tolist(),
+                      "L": None if obs.L is None else np.asarray(obs.L).tolist(),
+                      "basis": poly.basis_description() if hasattr(poly, "basis_description") else poly.basis,
+                      "normalization": {"input_scale": values["polytope.input_scale"],
+                                        "output_scale": values["polytope.output_scale"]},
+                      "region": _region_spec(values, "lmi.region"),
+                      "observer_region": _region_spec(values, "lmi.observer"),
+                      "integral_action": values["lmi.integral_action"]}}
+    rfl = {**rfl, "status": "validated only (no stability certificate exists for the HOSM loop)"}
+    return {
+        "dt": values["controller.dt"],
+        "units": _units(values),
+        "operating_point": {"u0": values["operating_point.u0"], "y0": values["operating_point.y0"]},
+        "actuator": {"u_min": values["controller.u_min"], "u_max": values["controller.u_max"]},
+        "sensor": {"y_min": values["sensor.y_min"], "y_max": values["sensor.y_max"]},
+        "plant_basis": {"description": poly.basis_description() if hasattr(poly, "basis_description")
+                        else str(poly.basis), "domain": domain, "units": _units(values)},
+        "lmi": lmi,
+        "rfl": rfl,
+        "certificate": {"lmi": None if cert is None else {
+            "proved": proved, "statement": cert.statement,
+            **({"continuous_polytope": extra.statement, "continuous_polytope_proved": extra.proved}
+               if extra is not None else {})}, "rfl": None},
+        "provenance": _provenance(cfg, values, models),
+    }
 
 
 #: Median fraction of saturated samples above which a controller is reported as saturating.
@@ -376,18 +736,7 @@ def _saturation_warnings(summary) -> list[str]:
     return out
 
 
-def _verdict(validation: dict) -> dict:
-    out = {}
-    for row in validation["summary"]:
-        c = out.setdefault(row["controller"], {"diverged": 0, "runs": 0})
-        c["diverged"] += row["diverged_count"]
-        c["runs"] += row["runs"]
-    for c in out.values():
-        c["ok"] = c["diverged"] == 0
-    return out
-
-
-def _provenance(cfg: DesignConfig, models) -> dict:
+def _provenance(cfg: DesignConfig, values: dict, models) -> dict:
     from . import __version__
 
     return {
@@ -395,7 +744,7 @@ def _provenance(cfg: DesignConfig, models) -> dict:
         "tool_version": __version__,
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "config_path": None if cfg.source is None else str(cfg.source),
-        "config": cfg.values,
+        "config": {k: v for k, v in values.items()},
         "recordings": [
             {"name": m.name, "path": m.recording.path, "sha256": m.recording.sha256,
              "validation": None if m.validation_recording is None else
@@ -405,8 +754,12 @@ def _provenance(cfg: DesignConfig, models) -> dict:
 
 
 def write_design(result: DesignResult, out_dir, *, report: bool = True,
-                 progress: _Progress | None = None) -> list[Path]:
-    """Write the artifacts (and the report) of ``result`` into ``out_dir`` atomically."""
+                 progress: _Progress | None = None) -> list:
+    """Write the artifacts (and the report) of ``result`` into ``out_dir`` as one set."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
     from .artifacts import write_artifact
 
     prog = progress or _Progress(STAGES, enabled=False)
@@ -432,3 +785,107 @@ def write_design(result: DesignResult, out_dir, *, report: bool = True,
         return written
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------------------
+# sweep: the design trade-off
+# ---------------------------------------------------------------------------------------
+def parse_sweep_params(specs) -> list[tuple[str, list[float]]]:
+    """``["KEY=START:STOP:COUNT", "KEY=v1,v2,..."]`` → ``[(key, values)]`` (COUNT points, ends included).
+
+    Only numeric config keys can be swept; each value is validated like the config's own.
+    """
+    from .config import _SPEC, _check
+
+    out = []
+    for spec in specs:
+        if "=" not in spec:
+            raise ConfigError(f"--param '{spec}': expected KEY=START:STOP:COUNT or KEY=v1,v2,...")
+        key, rng = (s.strip() for s in spec.split("=", 1))
+        if key not in _SPEC:
+            raise ConfigError(f"--param '{spec}': unknown config key '{key}'")
+        typ, _, constraint = _SPEC[key]
+        if not any(t in typ.split("|") for t in ("float", "int")):
+            raise ConfigError(f"--param '{spec}': key '{key}' is not numeric ({typ})")
+        try:
+            if ":" in rng:
+                a, b, n = rng.split(":")
+                count = int(n)
+                if not 1 <= count <= 200:
+                    raise ConfigError(f"--param '{spec}': COUNT must be 1..200, got {count}")
+                vals = np.linspace(float(a), float(b), count).tolist()
+            else:
+                vals = [float(x) for x in rng.split(",") if x.strip()]
+        except ValueError:
+            raise ConfigError(f"--param '{spec}': expected numbers in START:STOP:COUNT or v1,v2,...") from None
+        if not vals:
+            raise ConfigError(f"--param '{spec}': no values")
+        if "int" in typ.split("|"):
+            vals = [int(round(x)) for x in vals]
+        vals = [_check("--param", key, x, typ, constraint) for x in vals]
+        out.append((key, vals))
+    keys = [k for k, _ in out]
+    if len(set(keys)) != len(keys):
+        raise ConfigError(f"--param: key given twice in {keys}")
+    grid = 1
+    for _, v in out:
+        grid *= len(v)
+    if grid > 400:
+        raise ConfigError(f"--param: the grid has {grid} points; at most 400")
+    return out
+
+
+def _point_summary(result: DesignResult, params: dict) -> dict:
+    val, lmi = result.validation_doc, result.gains_doc["lmi"]
+    worst = {}
+    for key in ("control_tv", "settling_time_s", "peak_error", "noise_gain"):
+        vals = [m[key] for m in val["metrics"] if m["controller"] == "lmi" and m.get(key) is not None]
+        vals = [v for v in vals if not math.isnan(v)]
+        worst[key] = max(vals) if vals else None
+    rob = (val.get("robustness") or {}).get("lmi") or []
+    dm = [r["disk_margin"] for r in rob if isinstance(r.get("disk_margin"), (int, float))]
+    worst["disk_margin"] = min(dm) if dm else None
+    return {"params": params, "status": lmi["status"], "bounds": dict(lmi["bounds"]),
+            "verdict": {k: v["pass"] for k, v in val["verdict"].items()}, "worst": worst,
+            "failure": result.failure, "ok": result.ok}
+
+
+def run_sweep(cfg: DesignConfig, params, *, progress: _Progress | None = None) -> tuple[dict, DesignResult]:
+    """Re-solve and validate the design over the grid of ``params`` (``parse_sweep_params``).
+
+    The recordings are identified once; every point re-runs the design from the defaults on.
+    Returns the ``sweep.json`` document and the design result of the baseline (config) point.
+    """
+    import itertools
+    from dataclasses import replace
+
+    prog = progress or _Progress(STAGES, enabled=False)
+    with prog.stage("identification (once for the sweep)"):
+        found: list[str] = []
+        with _capture_warnings(found):
+            models, _notes = _identify(cfg)
+    base = run_design(cfg, models=models)
+    points = [{**_point_summary(base, {k: base_value(base, k) for k, _ in params}), "baseline": True}]
+    keys = [k for k, _ in params]
+    grid = list(itertools.product(*[v for _, v in params]))
+    with prog.stage(f"sweep over {len(grid)} points"):
+        for i, combo in enumerate(grid):
+            pc = dict(zip(keys, combo, strict=True))
+            cfg_i = replace(cfg, values={**cfg.values, **pc})
+            res = run_design(cfg_i, models=models)
+            points.append({**_point_summary(res, pc), "baseline": False})
+            prog.note(f"point {i + 1}/{len(grid)} {pc}: {res.gains_doc['lmi']['status']}, "
+                      f"{'pass' if res.ok else 'fail'}")
+    ok = [i for i, p in enumerate(points) if p["ok"]]
+    rec = min(ok, key=lambda i: (points[i]["worst"].get("settling_time_s") or math.inf,
+                                 points[i]["worst"].get("control_tv") or math.inf)) if ok else None
+    doc = {"params": keys, "points": points, "recommended": rec, "baseline": 0,
+           "rule": "recommended: the certified, passing point with the shortest worst-case settling time "
+                   "(ties: least control total variation)",
+           "warnings": list(dict.fromkeys(found + list(base.warnings)))}
+    return doc, base
+
+
+def base_value(result: DesignResult, key: str):
+    """The value a design run used for config key ``key`` (given or derived)."""
+    return result.gains_doc["provenance"]["config"].get(key)
