@@ -116,6 +116,8 @@ SCENARIO_KEYS: dict[str, tuple[str, str, str]] = {
     "duration_s": ("float", ">0", "length of the run, s"),
     "onset_s": ("float", ">=0", "start of the disturbance, s (quiet start shows the noise floor)"),
 }
+#: Names of the scenarios derived when the config gives none (designer.defaults.derive_scenarios).
+DERIVED_SCENARIOS = ("output_step", "load_step", "output_sine")
 #: Per-scenario requirement keys, ``[requirements.<scenario name>]``.
 REQUIREMENT_KEYS: dict[str, str] = {
     "settling_time_s": "last exit from the settling band after the onset, s",
@@ -331,7 +333,7 @@ def _requirements(label, doc, scenario_names) -> dict:
         if not isinstance(table, dict):
             continue  # loop-level keys, checked with the flat keys
         where = f"requirements.{name}"
-        if scenario_names is not None and name not in scenario_names:
+        if name not in scenario_names:
             raise ConfigError(f"{label}: section '{where}': no scenario named '{name}' (scenarios: "
                               f"{', '.join(scenario_names)})")
         entry = {}
@@ -403,7 +405,8 @@ def config_from_dict(doc: dict, *, source: Path | None = None, base: Path | None
         raise ConfigError(f"{label}: key 'rfl.poles': expected 3 poles when relative_degree is auto "
                           "(the first r are used)")
     scenarios = _scenarios(label, doc)
-    requirements = _requirements(label, doc, None if scenarios is None else [s["name"] for s in scenarios])
+    requirements = _requirements(label, doc, list(DERIVED_SCENARIOS) if scenarios is None
+                                 else [s["name"] for s in scenarios])
     return DesignConfig(tuple(entries), values, source, doc, scenarios, requirements)
 
 
