@@ -1,25 +1,55 @@
 """The ``designer`` command line: parse, call, write.
 
-Exit codes: 0 success, 1 design failed (infeasible, certification failed), 2 bad input or
-usage. Errors are one line on stderr naming the file / field; ``--debug`` shows tracebacks.
-Artifacts are written atomically, only after every computation has succeeded.
+Exit codes (:data:`EXIT_CODES`): 0 success; 1 the design failed (infeasible, certification
+failed; the artifacts are still written, honestly marked); 2 bad input or usage (a file, a key,
+an option, the output folder, numeric overflow caused by the input); 3 internal error (a bug:
+rerun with ``--debug`` for the traceback); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM),
+in both cases with the output folder unchanged. Errors are one line on stderr naming the file /
+key / option and what was expected.
+
+Every input file is checked before it is opened (a regular file of bounded size; a FIFO or
+device is refused without reading) and the output folder before the computation starts
+(:class:`designer.rundir.RunFolder`); a run's files replace the previous run's as one unit.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
+import os
+import signal
 import sys
 import traceback
 import warnings
 from pathlib import Path
 
-from identification.errors import DesignerError, DesignerWarning, DesignFailure
+from identification.errors import ConfigError, DesignerError, DesignerWarning, DesignFailure
 
-__all__ = ["main", "EXIT_OK", "EXIT_DESIGN_FAILED", "EXIT_BAD_INPUT"]
+__all__ = ["main", "EXIT_OK", "EXIT_DESIGN_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERNAL",
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED", "EXIT_CODES", "MAX_ORDER"]
 
 EXIT_OK = 0
 EXIT_DESIGN_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+#: code -> meaning (the README's exit-code table)
+EXIT_CODES = {
+    EXIT_OK: "success",
+    EXIT_DESIGN_FAILED: "the design failed (infeasible, not certified); artifacts written, marked",
+    EXIT_BAD_INPUT: "bad input or usage: file, key, option, output folder, numeric overflow from input",
+    EXIT_INTERNAL: "internal error (a bug); rerun with --debug for the traceback",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C); the output folder is unchanged",
+    EXIT_TERMINATED: "terminated (SIGTERM); the output folder is unchanged",
+}
+
+#: Largest ARX order accepted on the command line (--na/--nb/--nk and the search bounds).
+MAX_ORDER = 30
+
+_MiB = 1 << 20
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,11 +59,67 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"designer: error: {message} (see 'designer --help')\n")
 
 
+def _positive(name: str, unit: str, lo: float, hi: float):
+    """argparse type: a finite number in [lo, hi] (the message names the option)."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {name} in {unit}, got {text!r}") from None
+        if not math.isfinite(x) or not lo <= x <= hi:
+            raise argparse.ArgumentTypeError(
+                f"expected {name} in {unit} between {lo:g} and {hi:g}, got {text!r}")
+        return x
+
+    return parse
+
+
+def _order(lo: int, what: str):
+    """argparse type: an integer in [lo, MAX_ORDER]."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what} (an integer), got {text[:40]!r}") from None
+        if not lo <= n <= MAX_ORDER:
+            raise argparse.ArgumentTypeError(
+                f"expected {what} between {lo} and {MAX_ORDER}, got {text[:40]}")
+        return n
+
+    return parse
+
+
+def _name(what: str):
+    def parse(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"expected {what}, got an empty string")
+        return text
+
+    return parse
+
+
+def _folder(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder name, got an empty string")
+    return Path(text)
+
+
+def _file(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a file name, got an empty string")
+    return Path(text)
+
+
 def _add_column_options(p):
-    p.add_argument("--time-col", default="time", help="time column name (default: time)")
-    p.add_argument("--input-col", default="u", help="input column name (default: u)")
-    p.add_argument("--output-col", default="y", help="output column name (default: y)")
-    p.add_argument("--dt", type=float, default=None,
+    p.add_argument("--time-col", default="time", type=_name("a column name"),
+                   help="time column name (default: time)")
+    p.add_argument("--input-col", default="u", type=_name("a column name"),
+                   help="input column name (default: u)")
+    p.add_argument("--output-col", default="y", type=_name("a column name"),
+                   help="output column name (default: y)")
+    p.add_argument("--dt", type=_positive("a sample time", "seconds", 1e-9, 1e6), default=None,
                    help="sample time in seconds when the files have no time column")
 
 
@@ -46,48 +132,107 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("identify", help="fit ARX models to recordings and convert them to continuous time")
-    p.add_argument("recordings", nargs="+", metavar="REC", help="CSV, .mat or Parquet recordings")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    p.add_argument("--na", type=int, help="number of output lags (fix all of na, nb, nk)")
-    p.add_argument("--nb", type=int, help="number of input coefficients")
-    p.add_argument("--nk", type=int, help="input delay in samples (0 = direct feedthrough)")
-    p.add_argument("--na-max", type=int, default=10)
-    p.add_argument("--nb-max", type=int, default=10)
-    p.add_argument("--nk-max", type=int, default=3)
+    p.add_argument("recordings", nargs="+", metavar="REC", type=_file, help="CSV, .mat or Parquet recordings")
+    p.add_argument("--out", required=True, type=_folder, metavar="DIR", help="output folder")
+    p.add_argument("--na", type=_order(0, "a number of output lags"),
+                   help="number of output lags (fix all of na, nb, nk)")
+    p.add_argument("--nb", type=_order(1, "a number of input coefficients"),
+                   help="number of input coefficients")
+    p.add_argument("--nk", type=_order(0, "an input delay in samples"),
+                   help="input delay in samples (0 = direct feedthrough)")
+    p.add_argument("--na-max", type=_order(1, "an order-search bound"), default=10)
+    p.add_argument("--nb-max", type=_order(1, "an order-search bound"), default=10)
+    p.add_argument("--nk-max", type=_order(0, "an order-search bound"), default=3)
     p.add_argument("--criterion", default="bic", choices=("bic", "aic", "validation"))
     p.add_argument("--estimator", default="ls", choices=("ls", "iv"),
                    help="least squares, or instrumental variables (robust to white sensor noise)")
     p.add_argument("--operating-point", default="offset", choices=("offset", "mean", "linear", "none"),
                    help="how the operating point is handled (default: offset, estimated jointly)")
-    p.add_argument("--validation", action="append", default=[], metavar="REC",
+    p.add_argument("--validation", action="append", default=[], metavar="REC", type=_file,
                    help="validation recording; give one per estimation recording, in order")
-    p.add_argument("--prewarp", type=float, default=None, metavar="RAD_S",
-                   help="Tustin prewarp frequency in rad/s")
+    p.add_argument("--prewarp", type=_positive("a prewarp frequency", "rad/s", 1e-9, 1e9), default=None,
+                   metavar="RAD_S", help="Tustin prewarp frequency in rad/s")
     _add_column_options(p)
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     p = sub.add_parser("synthesize", help="certified LMI state-feedback synthesis on given vertices")
-    p.add_argument("plant", type=Path, metavar="PLANT.json")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR")
-    p.add_argument("--solver", default="CLARABEL", help="cvxpy solver name (default: CLARABEL)")
+    p.add_argument("plant", type=_file, metavar="PLANT.json")
+    p.add_argument("--out", required=True, type=_folder, metavar="DIR")
+    p.add_argument("--solver", default="CLARABEL", type=_name("a solver name"),
+                   help="cvxpy SDP solver name (default: CLARABEL)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     p = sub.add_parser("design", help="the whole pipeline: identify, synthesize, validate, report")
-    p.add_argument("config", nargs="?", type=Path, metavar="CONFIG.toml",
+    p.add_argument("config", nargs="?", type=_file, metavar="CONFIG.toml",
                    help="design configuration (default: the bundled stabilized-platform example)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--out", required=True, type=_folder, metavar="DIR")
     p.add_argument("--no-report", action="store_true", help="skip the HTML report")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     p = sub.add_parser("report", help="re-render DIR/report.html from the artifacts in DIR")
-    p.add_argument("dir", type=Path, metavar="DIR")
+    p.add_argument("dir", type=_folder, metavar="DIR")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
 
 
+# ----------------------------------------------------------------------------------------
+# checks shared by the commands
+# ----------------------------------------------------------------------------------------
+def _check_input(path, label: str, *, max_bytes: int | None = None, error=ConfigError) -> Path:
+    """A user-named input file must be a regular, readable file (checked without opening)."""
+    from identification.files import check_regular_file
+
+    return check_regular_file(path, label=label, max_bytes=max_bytes, error=error)
+
+
+@contextlib.contextmanager
+def _reading(label: str):
+    """Parsing a user's text file: whatever the parser chokes on is that file's fault."""
+    try:
+        yield
+    except DesignerError:
+        raise
+    except RecursionError:
+        raise ConfigError(f"{label}: nested too deeply; expected a flat document") from None
+    except (ValueError, OverflowError, UnicodeError) as exc:
+        raise ConfigError(f"{label}: cannot be read ({' '.join(str(exc).split())[:200]})") from None
+
+
+def _names(kind: str, paths) -> str:
+    paths = [Path(p).name for p in paths]
+    shown = ", ".join(f"'{p}'" for p in paths[:3]) + (f" and {len(paths) - 3} more" if len(paths) > 3 else "")
+    return f"{kind}{'s' if len(paths) > 1 else ''} {shown}"
+
+
+#: SDP-capable cvxpy solvers (the LMIs are semidefinite programs).
+_SDP_SOLVERS = ("CLARABEL", "SCS", "CVXOPT", "MOSEK", "COPT", "SDPA")
+
+
+def _check_solver(name: str) -> str:
+    import cvxpy as cp
+
+    installed = set(cp.installed_solvers())
+    usable = [s for s in _SDP_SOLVERS if s in installed]
+    if str(name).upper() not in usable:
+        raise _usage(f"argument --solver: expected one of the installed SDP solvers "
+                     f"({', '.join(usable)}), got {name!r}")
+    return str(name).upper()
+
+
+def _begin(out: Path, command: str, required_bytes: int):
+    from designer.rundir import RunFolder
+
+    return RunFolder(out, command=command, required_bytes=required_bytes).begin()
+
+
+# ----------------------------------------------------------------------------------------
+# commands
+# ----------------------------------------------------------------------------------------
 def _cmd_identify(args) -> int:
     from designer.artifacts import write_artifact
+    from designer.guards import numeric_input
+    from identification.errors import RecordingError
     from identification.io import identify_recordings, models_document
 
     if args.validation and len(args.validation) != len(args.recordings):
@@ -95,34 +240,57 @@ def _cmd_identify(args) -> int:
             f"--validation given {len(args.validation)} time(s) for {len(args.recordings)} "
             "recording(s): give one validation recording per estimation recording"
         )
-    models = identify_recordings(
-        args.recordings,
-        validation=args.validation or None,
-        columns=dict(time_col=args.time_col, input_col=args.input_col,
-                     output_col=args.output_col, dt=args.dt),
-        orders=(args.na, args.nb, args.nk),
-        options=dict(operating_point=args.operating_point, criterion=args.criterion,
-                     estimator=args.estimator,
-                     na_max=args.na_max, nb_max=args.nb_max, nk_max=args.nk_max,
-                     prewarp=args.prewarp),
-    )
-    path = write_artifact(args.out / "models.json", models_document(models), "models")
+    for p in args.recordings:
+        _check_input(p, f"recording '{p.name}'", error=RecordingError)
+    for p in args.validation:
+        _check_input(p, f"validation recording '{p.name}'", error=RecordingError)
+    run = _begin(args.out, "identify", (4 + 2 * len(args.recordings)) * _MiB)
+    with run:
+        with numeric_input("identification", _names("recording", args.recordings)
+                           + " (or the options --dt, --prewarp, --na/--nb/--nk)"):
+            models = identify_recordings(
+                args.recordings,
+                validation=args.validation or None,
+                columns=dict(time_col=args.time_col, input_col=args.input_col,
+                             output_col=args.output_col, dt=args.dt),
+                orders=(args.na, args.nb, args.nk),
+                options=dict(operating_point=args.operating_point, criterion=args.criterion,
+                             estimator=args.estimator,
+                             na_max=args.na_max, nb_max=args.nb_max, nk_max=args.nk_max,
+                             prewarp=args.prewarp),
+            )
+            doc = models_document(models)
+        write_artifact(run.file("models.json"), doc, "models")
+        written = run.commit()
     for m in models:
         a = m.arx
         print(f"{m.name}: ARX(na={a.na}, nb={a.nb}, nk={a.nk})  fit {m.estimation.simulation_percent:.1f} %"
               + (f", validation {m.validation.simulation_percent:.1f} %" if m.validation else "")
               + "  damping " + ", ".join(f"{z:.3g}" for z in sorted(set(m.analysis.damping.round(4)))))
-    print(f"wrote {path}")
+    for p in written:
+        print(f"wrote {p}")
     return EXIT_OK
 
 
 def _cmd_synthesize(args) -> int:
     from designer.artifacts import write_artifact
+    from designer.guards import numeric_input
     from designer.lmi.synthesis import load_plant_spec, synthesize
+    from identification.files import MAX_TEXT_BYTES
 
-    spec = load_plant_spec(args.plant)
-    result = synthesize(spec, solver=args.solver)
-    path = write_artifact(args.out / "synthesis.json", result.to_dict(), "synthesis")
+    label = f"plant file '{args.plant}'"
+    _check_input(args.plant, label, max_bytes=MAX_TEXT_BYTES)
+    solver = _check_solver(args.solver)
+    with numeric_input("reading", label):
+        spec = load_plant_spec(args.plant)
+    run = _begin(args.out, "synthesize", 4 * _MiB)
+    with run:
+        with numeric_input("LMI synthesis", label):
+            result = synthesize(spec, solver=solver)
+            doc = result.to_dict()
+        write_artifact(run.file("synthesis.json"), doc, "synthesis")
+        written = run.commit()
+    path = written[0]
     print(f"status: {result.status}")
     print(f"wrote {path}")
     if result.status != "certified":
@@ -135,13 +303,21 @@ def _cmd_synthesize(args) -> int:
 
 def _cmd_design(args) -> int:
     from designer.config import example_config_path, load_config
+    from designer.guards import numeric_input
     from designer.pipeline import progress_display, run_design, write_design
+    from identification.files import MAX_TEXT_BYTES
 
     path = args.config or example_config_path()
-    cfg = load_config(path)
-    prog = progress_display(enabled=not args.quiet)
-    result = run_design(cfg, progress=prog)
-    written = write_design(result, args.out, report=not args.no_report, progress=prog)
+    label = f"config '{Path(path).name}'"
+    _check_input(path, label, max_bytes=MAX_TEXT_BYTES)
+    with _reading(label), numeric_input("reading", label):
+        cfg = load_config(path)
+    run = _begin(args.out, "design", (16 + 2 * len(cfg.recordings)) * _MiB)
+    with run:
+        prog = progress_display(enabled=not args.quiet)
+        with numeric_input("the design run", f"{label} (or its recordings)"):
+            result = run_design(cfg, progress=prog)
+        written = write_design(result, run, report=not args.no_report, progress=prog)
     _print_design_summary(result)
     for p in written:
         print(f"wrote {p}")
@@ -179,14 +355,28 @@ def _print_design_summary(result) -> None:
 
 
 def _cmd_report(args) -> int:
+    from designer.artifacts import read_json
+    from designer.guards import numeric_input
+    from designer.rundir import prepare_rerender
+    from identification.files import MAX_TEXT_BYTES
     from reports import render_report
+    from reports.html import ARTIFACT_FILES
 
+    run_dir = prepare_rerender(args.dir, "report.html", required_bytes=8 * _MiB)
+    for name in ARTIFACT_FILES.values():
+        p = run_dir / name
+        if os.path.lexists(p):  # a dangling link or a FIFO must not pass for "absent"
+            _check_input(p, f"'{p}'", max_bytes=MAX_TEXT_BYTES)
     title = None
-    if (args.dir / "gains.json").is_file():  # the design's name, as in the first rendering
-        from designer.artifacts import read_json
-
-        title = read_json(args.dir / "gains.json").get("provenance", {}).get("config", {}).get("name")
-    path = render_report(args.dir, title=title)  # any subset of artifacts; none is an error
+    gains = run_dir / "gains.json"
+    if gains.is_file():  # the design's name, as in the first rendering
+        doc = read_json(gains)
+        prov = doc.get("provenance") if isinstance(doc, dict) else None
+        cfg = prov.get("config") if isinstance(prov, dict) else None
+        name = cfg.get("name") if isinstance(cfg, dict) else None
+        title = name if isinstance(name, str) and name else None
+    with numeric_input("report rendering", f"run folder '{run_dir}'"):
+        path = render_report(run_dir, title=title)  # any subset of artifacts; none is an error
     print(f"wrote {path}")
     return EXIT_OK
 
@@ -203,16 +393,37 @@ _COMMANDS = {"identify": _cmd_identify, "synthesize": _cmd_synthesize, "design":
              "report": _cmd_report}
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the staging folder is removed."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    except (ValueError, OSError, AttributeError):  # not the main thread / no SIGTERM
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``designer`` console script; returns the exit code."""
+    """Entry point of the ``designer`` console script; returns the exit code (:data:`EXIT_CODES`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = _build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help/--version (0) or usage error (2)
-        return int(exc.code or 0)
+        return exc.code if isinstance(exc.code, int) else (EXIT_OK if exc.code is None else EXIT_BAD_INPUT)
     debug = bool(getattr(args, "debug", False)) or "--debug" in argv
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, _sigterm_raises():
         warnings.simplefilter("always", DesignerWarning)
         try:
             code = _COMMANDS[args.command](args)
@@ -223,14 +434,21 @@ def main(argv: list[str] | None = None) -> int:
             _report(exc, debug)
             code = EXIT_BAD_INPUT
         except KeyboardInterrupt:
-            print("designer: interrupted; nothing was written", file=sys.stderr)
-            code = 130
+            print("designer: interrupted; the output folder is unchanged", file=sys.stderr)
+            code = EXIT_INTERRUPTED
+        except _Terminated:
+            print("designer: terminated (SIGTERM); the output folder is unchanged", file=sys.stderr)
+            code = EXIT_TERMINATED
         except Exception as exc:  # a bug: say so, keep it to one line unless --debug
             if debug:
                 traceback.print_exc()
-            print(f"designer: internal error: {exc.__class__.__name__}: {exc} "
-                  "(rerun with --debug for the traceback)", file=sys.stderr)
-            code = EXIT_DESIGN_FAILED
+            detail = " ".join(str(exc).split())[:300]
+            what = "out of memory" if isinstance(exc, MemoryError) else "a bug in designer"
+            print(f"designer: internal error ({what}): {exc.__class__.__name__}"
+                  + (f": {detail}" if detail else "")
+                  + ("" if debug else "; rerun with --debug for the traceback and report it"),
+                  file=sys.stderr)
+            code = EXIT_INTERNAL
     for w in caught:
         if issubclass(w.category, DesignerWarning):
             print(f"designer: warning: {w.message}", file=sys.stderr)

@@ -10,9 +10,7 @@ previous good artifacts untouched and no partial file.
 from __future__ import annotations
 
 import datetime as _dt
-import shutil
 import sys
-import tempfile
 import time
 import warnings
 from contextlib import contextmanager
@@ -406,29 +404,45 @@ def _provenance(cfg: DesignConfig, models) -> dict:
 
 def write_design(result: DesignResult, out_dir, *, report: bool = True,
                  progress: _Progress | None = None) -> list[Path]:
-    """Write the artifacts (and the report) of ``result`` into ``out_dir`` atomically."""
-    from .artifacts import write_artifact
+    """Write the artifacts (and the report) of ``result`` as one new run folder.
+
+    Parameters
+    ----------
+    result : DesignResult
+    out_dir : path or designer.rundir.RunFolder
+        The output folder, or a :class:`~designer.rundir.RunFolder` already begun (the CLI
+        begins it before the computation, so that folder problems are found first).
+    report : bool
+        Also render ``report.html`` (from the staged artifacts).
+
+    Returns
+    -------
+    list of Path
+        The files of the new run, under the output folder.
+
+    Every file is written into the run's staging folder, validated against its JSON Schema,
+    and the folder is swapped in as one unit (:meth:`~designer.rundir.RunFolder.commit`): the
+    previous run's files, including a ``report.html`` a ``--no-report`` run does not write, are
+    replaced as a set. On any failure the staging folder is removed and the output folder is
+    unchanged.
+    """
+    from .artifacts import write_artifact, write_text_atomic
+    from .rundir import RunFolder
 
     prog = progress or _Progress(STAGES, enabled=False)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".designer-staging-", dir=out))
-    try:
+    run = out_dir if isinstance(out_dir, RunFolder) else RunFolder(out_dir, command="design")
+    with run:  # begins if needed; aborts (staging removed) on any exception
         with prog.stage("artifacts (validated against their JSON Schemas)"):
-            write_artifact(stage / "models.json", result.models_doc, "models")
-            write_artifact(stage / "synthesis.json", result.synthesis_doc, "synthesis")
-            write_artifact(stage / "gains.json", result.gains_doc, "gains")
-            write_artifact(stage / "validation.json", result.validation_doc, "validation")
+            write_artifact(run.file("models.json"), result.models_doc, "models")
+            write_artifact(run.file("synthesis.json"), result.synthesis_doc, "synthesis")
+            write_artifact(run.file("gains.json"), result.gains_doc, "gains")
+            write_artifact(run.file("validation.json"), result.validation_doc, "validation")
         if report:
-            from reports import render_report
+            from reports.html import REPORT_NAME, build_report, load_artifacts
 
             with prog.stage("HTML report"):
-                render_report(stage, title=result.name)
-        written = []
-        for name in ARTIFACTS:
-            if (stage / name).exists():
-                (stage / name).replace(out / name)
-                written.append(out / name)
-        return written
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+                art = load_artifacts(run.path)
+                shown = Path(run.target or run.out).resolve()  # the folder the run becomes
+                write_text_atomic(run.file(REPORT_NAME), build_report(art, title=result.name,
+                                                                      source=str(shown)))
+        return run.commit()

@@ -103,7 +103,9 @@ def test_failed_run_keeps_previous_good_artifact(tmp_path, capsys):
     code, _, err = _run(capsys, "identify", str(good), str(bad), "--out", str(out))
     assert code == 2
     assert (out / "models.json").read_bytes() == before
-    assert sorted(p.name for p in out.iterdir()) == ["models.json"]  # no temp files left
+    # no temp files left; the run marker of designer.rundir is the folder's only other file
+    assert sorted(p.name for p in out.iterdir()) == [".designer-run.json", "models.json"]
+    assert not [p for p in tmp_path.iterdir() if ".designer-" in p.name]  # no staging folder
 
 
 def test_identify_writes_models_json_key_paths(tmp_path, capsys):
