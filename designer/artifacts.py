@@ -9,8 +9,8 @@ unit.
 Reading is safe against hostile files (:func:`read_json`, :func:`loads_json`): only regular
 files of bounded size are opened (FIFOs, devices and directories are refused without reading),
 nesting deeper than :data:`MAX_JSON_DEPTH`, integers longer than :data:`MAX_INT_DIGITS` digits,
-numbers outside the float range, ``NaN``/``Infinity``, duplicate keys and unpaired surrogates are
-refused with :class:`~identification.errors.ConfigError` naming the file and the key path.
+numbers outside the float range (``1e400``), duplicate keys and unpaired surrogates are refused
+with :class:`~identification.errors.ConfigError` naming the file and the key path.
 """
 
 from __future__ import annotations
@@ -149,8 +149,12 @@ def _key_path(path: list) -> str:
     return out or "<root>"
 
 
-def loads_json(text: str, *, label: str) -> Any:
+def loads_json(text: str, *, label: str, allow_nonfinite: bool = True) -> Any:
     """Parse JSON ``text`` with the limits of :func:`read_json`; ``label`` names the source.
+
+    ``NaN``, ``Infinity`` and ``-Infinity`` (not JSON, but what Python's ``json.dump`` writes
+    for non-finite floats) are read as floats when ``allow_nonfinite`` (the consumer's
+    validation then names the key), and refused otherwise.
 
     Raises
     ------
@@ -182,6 +186,8 @@ def loads_json(text: str, *, label: str) -> Any:
         return x
 
     def parse_constant(s: str):
+        if allow_nonfinite:
+            return float(s)
         r = _Refused(f"{s} is not a JSON number; expected a finite number")
         refused.append(r)
         return r
@@ -261,7 +267,7 @@ def _valid_text(s: str) -> bool:
 
 
 def read_json(path: str | os.PathLike, *, label: str | None = None,
-              max_bytes: int = MAX_TEXT_BYTES) -> Any:
+              max_bytes: int = MAX_TEXT_BYTES, allow_nonfinite: bool = True) -> Any:
     """Read a JSON file safely; any problem raises :class:`ConfigError` naming it.
 
     Parameters
@@ -271,6 +277,8 @@ def read_json(path: str | os.PathLike, *, label: str | None = None,
         How the file is named in messages (default ``'<path>'``), e.g. ``"plant file 'p.json'"``.
     max_bytes : int
         Size limit (bytes), checked before reading.
+    allow_nonfinite : bool
+        Read ``NaN`` / ``Infinity`` literals as floats (default) or refuse them.
 
     Raises
     ------
@@ -281,7 +289,7 @@ def read_json(path: str | os.PathLike, *, label: str | None = None,
     """
     label = label or f"'{path}'"
     text = read_text_bounded(path, label=label, max_bytes=max_bytes)
-    return loads_json(text, label=label)
+    return loads_json(text, label=label, allow_nonfinite=allow_nonfinite)
 
 
 def write_artifact(path: str | os.PathLike, document: dict, kind: str) -> Path:

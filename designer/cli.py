@@ -82,10 +82,11 @@ def _order(lo: int, what: str):
         try:
             n = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what} (an integer), got {text[:40]!r}") from None
+            shown = repr(text) if len(text) <= 20 else f"'{text[:12]}...' ({len(text)} characters)"
+            raise argparse.ArgumentTypeError(f"expected {what} (an integer), got {shown}") from None
         if not lo <= n <= MAX_ORDER:
-            raise argparse.ArgumentTypeError(
-                f"expected {what} between {lo} and {MAX_ORDER}, got {text[:40]}")
+            shown = text if len(text) <= 20 else f"{text[:12]}... ({len(text)} digits)"
+            raise argparse.ArgumentTypeError(f"expected {what} between {lo} and {MAX_ORDER}, got {shown}")
         return n
 
     return parse
@@ -196,7 +197,10 @@ def _reading(label: str):
     except RecursionError:
         raise ConfigError(f"{label}: nested too deeply; expected a flat document") from None
     except (ValueError, OverflowError, UnicodeError) as exc:
-        raise ConfigError(f"{label}: cannot be read ({' '.join(str(exc).split())[:200]})") from None
+        msg = " ".join(str(exc).split())
+        if "integer string conversion" in msg:  # Python's guard against quadratic int parsing
+            msg = "an integer literal with more than 4300 digits; expected a number of usable size"
+        raise ConfigError(f"{label}: cannot be read ({msg[:200]})") from None
 
 
 def _names(kind: str, paths) -> str:
@@ -240,6 +244,10 @@ def _cmd_identify(args) -> int:
             f"--validation given {len(args.validation)} time(s) for {len(args.recordings)} "
             "recording(s): give one validation recording per estimation recording"
         )
+    given = [f"--{k}" for k in ("na", "nb", "nk") if getattr(args, k) is not None]
+    if given and len(given) != 3:
+        raise _usage(f"options --na, --nb, --nk: give all three to fix the ARX structure, or none "
+                     f"for the order search; got {' '.join(given)} only")
     for p in args.recordings:
         _check_input(p, f"recording '{p.name}'", error=RecordingError)
     for p in args.validation:
@@ -281,7 +289,7 @@ def _cmd_synthesize(args) -> int:
     label = f"plant file '{args.plant}'"
     _check_input(args.plant, label, max_bytes=MAX_TEXT_BYTES)
     solver = _check_solver(args.solver)
-    with numeric_input("reading", label):
+    with numeric_input("reading", label, numpy_overflow=True):  # numbers from the file only
         spec = load_plant_spec(args.plant)
     run = _begin(args.out, "synthesize", 4 * _MiB)
     with run:
@@ -310,7 +318,7 @@ def _cmd_design(args) -> int:
     path = args.config or example_config_path()
     label = f"config '{Path(path).name}'"
     _check_input(path, label, max_bytes=MAX_TEXT_BYTES)
-    with _reading(label), numeric_input("reading", label):
+    with _reading(label), numeric_input("reading", label, numpy_overflow=True):
         cfg = load_config(path)
     run = _begin(args.out, "design", (16 + 2 * len(cfg.recordings)) * _MiB)
     with run:

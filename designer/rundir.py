@@ -334,12 +334,18 @@ def _proc_zombie(pid: int) -> bool:
         return False
 
 
-def _alive(pid: int, start: int | None) -> bool:
-    """Whether the process that created a staging folder may still be running."""
+#: Age (s) after which a staging folder is taken as abandoned where liveness cannot be checked.
+STALE_AGE_S = 7 * 24 * 3600
+
+
+def _alive(pid: int, start: int | None) -> bool | None:
+    """Whether the process that created a staging folder may still be running (None: unknown)."""
     if pid <= 0:
         return False
     if pid == os.getpid():
         return start is None or start == _proc_start(pid)
+    if os.name != "posix":  # pragma: no cover - os.kill(pid, 0) would terminate it on Windows
+        return None
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -377,9 +383,17 @@ def read_marker(folder: str | os.PathLike) -> dict | None:
     doc = _read_json_small(Path(folder) / MARKER)
     if doc is None or doc.get("tool") != _TOOL or not isinstance(doc.get("files"), dict):
         return None
-    if not all(isinstance(k, str) for k in doc["files"]):
+    derived = doc.get("derived") or []
+    if not isinstance(derived, list):
         return None
+    if not all(_plain_name(k) for k in [*doc["files"], *derived]):
+        return None  # a marker naming paths outside its folder is not one designer wrote
     return doc
+
+
+def _plain_name(name) -> bool:
+    return (isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
+            and "\\" not in name and "\0" not in name)
 
 
 def _legacy_json_artifact(path: Path) -> bool:
@@ -659,7 +673,11 @@ class RunFolder:
             host = info.get("host")
             if isinstance(host, str) and host != socket.gethostname():
                 continue  # another machine's run (shared filesystem): not ours to judge
-            if not _alive(pid, start):
+            alive = _alive(pid, start)
+            if alive is None:  # cannot tell: only very old folders are taken as abandoned
+                with contextlib.suppress(OSError):
+                    alive = _now_s() - e.stat(follow_symlinks=False).st_mtime < STALE_AGE_S
+            if alive is False:
                 _rmtree(Path(e.path))
 
     # ------------------------------------------------------------------ writing
@@ -802,6 +820,12 @@ class RunFolder:
         return False
 
 
+def _now_s() -> float:
+    import time
+
+    return time.time()
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
@@ -855,7 +879,7 @@ def prepare_rerender(run_dir: str | os.PathLike, name: str, *,
     with contextlib.suppress(OSError):
         for e in os.scandir(d):
             m = _TMP_RE.match(e.name)
-            if m and e.is_file(follow_symlinks=False) and not _alive(int(m["pid"]), None):
+            if m and e.is_file(follow_symlinks=False) and _alive(int(m["pid"]), None) is False:
                 with contextlib.suppress(OSError):
                     os.unlink(e.path)
     return d

@@ -33,7 +33,8 @@ def test_exit_zero_and_every_artifact_valid(design_dir):
         doc = read_artifact(out / f"{kind}.json", kind)  # validates against the shipped schema
         assert doc["schema_version"] == 1
     assert sorted(p.name for p in out.iterdir()) == sorted(  # + the run marker (designer.rundir)
-        ["models.json", "synthesis.json", "gains.json", "validation.json", "report.html", ".designer-run.json"]
+        ["models.json", "synthesis.json", "gains.json", "validation.json", "report.html",
+         ".designer-run.json"]
     )
 
 
