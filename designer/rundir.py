@@ -609,12 +609,16 @@ class RunFolder:
             return self
         target = self.target = self.check()
         parent = target.parent
-        # recovery of an interrupted two-rename swap (before the ownership check: it may
-        # bring the output folder back)
-        if parent.is_dir():
-            with _locked(parent):
-                self._recover(target)
-        target = self.target = self.check()  # again: the recovery may have changed the folder
+        # recovery of an interrupted two-rename swap (then the checks again: it may have
+        # brought the output folder back)
+        try:
+            if parent.is_dir():
+                with _locked(parent):
+                    self._recover(target)
+        except OSError as exc:
+            raise self._fail(f"cannot restore the previous run from '{self._previous(target)}' "
+                             f"({exc.strerror or exc})") from None
+        target = self.target = self.check()
         try:
             self._make_parents(parent)
             with _locked(parent):
@@ -744,6 +748,9 @@ class RunFolder:
             self.abort()
             raise self._fail(f"the new run could not be moved into place ({exc.strerror or exc}); "
                              "the previous run is unchanged") from None
+        except BaseException:
+            self.abort()  # only the staging folder: after the swap it is None
+            raise
         self.committed = True
         self._created_parents.clear()
         fault_point("committed")
