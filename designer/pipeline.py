@@ -3,7 +3,8 @@ RFL design → certificate of the deployed loop → closed-loop validation again
 artifacts → report.
 
 :func:`run_design` computes everything in memory (no file is touched); :func:`write_design`
-then writes the artifacts as one set (see :mod:`designer.rundir`).
+then writes the artifacts into a new run folder that replaces the previous one as a unit
+(:mod:`designer.rundir`).
 
 Stages and what each one proves or measures:
 
@@ -31,6 +32,7 @@ import time
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -40,10 +42,8 @@ from identification.io import identify_recordings, models_document
 
 from .config import NONE, DesignConfig
 
-__all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "ARTIFACTS",
-           "choose_domain"]
-
-ARTIFACTS = ("models.json", "synthesis.json", "gains.json", "validation.json", "report.html")
+__all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "choose_domain",
+           "run_sweep", "parse_sweep_params"]
 
 #: The thesis's own RFL design (section 5.7.2): r = 3, poles −8, −10, −12, the recursive
 #: observer gains of eq. 5.7.2 in the thesis's order λ1 (sign term) … λ4 (outermost), and
@@ -754,37 +754,49 @@ def _provenance(cfg: DesignConfig, values: dict, models) -> dict:
 
 
 def write_design(result: DesignResult, out_dir, *, report: bool = True,
-                 progress: _Progress | None = None) -> list:
-    """Write the artifacts (and the report) of ``result`` into ``out_dir`` as one set."""
-    import shutil
-    import tempfile
-    from pathlib import Path
+                 progress: _Progress | None = None) -> list[Path]:
+    """Write the artifacts (and the report) of ``result`` as one new run folder.
 
-    from .artifacts import write_artifact
+    Parameters
+    ----------
+    result : DesignResult
+    out_dir : path or designer.rundir.RunFolder
+        The output folder, or a :class:`~designer.rundir.RunFolder` already begun (the CLI
+        begins it before the computation, so that folder problems are found first).
+    report : bool
+        Also render ``report.html`` (from the staged artifacts).
+
+    Returns
+    -------
+    list of Path
+        The files of the new run, under the output folder.
+
+    Every file is written into the run's staging folder, validated against its JSON Schema,
+    and the folder is swapped in as one unit (:meth:`~designer.rundir.RunFolder.commit`): the
+    previous run's files, including a ``report.html`` a ``--no-report`` run does not write, are
+    replaced as a set. On any failure the staging folder is removed and the output folder is
+    unchanged.
+    """
+    from .artifacts import write_artifact, write_text_atomic
+    from .rundir import RunFolder
 
     prog = progress or _Progress(STAGES, enabled=False)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".designer-staging-", dir=out))
-    try:
+    run = out_dir if isinstance(out_dir, RunFolder) else RunFolder(out_dir, command="design")
+    with run:  # begins if needed; aborts (staging removed) on any exception
         with prog.stage("artifacts (validated against their JSON Schemas)"):
-            write_artifact(stage / "models.json", result.models_doc, "models")
-            write_artifact(stage / "synthesis.json", result.synthesis_doc, "synthesis")
-            write_artifact(stage / "gains.json", result.gains_doc, "gains")
-            write_artifact(stage / "validation.json", result.validation_doc, "validation")
+            write_artifact(run.file("models.json"), result.models_doc, "models")
+            write_artifact(run.file("synthesis.json"), result.synthesis_doc, "synthesis")
+            write_artifact(run.file("gains.json"), result.gains_doc, "gains")
+            write_artifact(run.file("validation.json"), result.validation_doc, "validation")
         if report:
-            from reports import render_report
+            from reports.html import REPORT_NAME, build_report, load_artifacts
 
             with prog.stage("HTML report"):
-                render_report(stage, title=result.name)
-        written = []
-        for name in ARTIFACTS:
-            if (stage / name).exists():
-                (stage / name).replace(out / name)
-                written.append(out / name)
-        return written
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+                art = load_artifacts(run.path)
+                shown = Path(run.target or run.out).resolve()  # the folder the run becomes
+                write_text_atomic(run.file(REPORT_NAME), build_report(art, title=result.name,
+                                                                      source=str(shown)))
+        return run.commit()
 
 
 # ---------------------------------------------------------------------------------------
