@@ -5,7 +5,13 @@
    loop of the same computation (``designer.runtime.Controller.step`` + the plant's ZOH
    update in numpy), measured in this run. Target: >= 5e6 controller steps/s compiled.
 2. A batch of 1,000 scenarios x 1e5 steps on all cores (prange), sensor noise drawn in the
-   kernel, traces decimated 100x (statistics full rate). Target: < 20 s on 2 cores.
+   kernel, traces decimated 100x (statistics full rate), for the RFL and for the LMI kind
+   (gains.json v2: observer with input memory + integrator, conditional anti-windup, absolute
+   units around an operating point, every reading range-checked). Target: < 20 s on 2 cores.
+
+Wall time is the target; the CPU time (``time.process_time``, summed over the threads) is
+printed beside it because a machine shared with other jobs inflates the wall time: CPU time /
+threads is what the run takes on idle cores.
 
 Run: ``python benchmarks/bench_closed_loop.py [--quick]``
 """
@@ -33,27 +39,32 @@ def _platform():
     return controllable_canonical(tustin_d2c(arx_to_discrete_tf(a, b, 0, 0.05)))
 
 
+#: Operating point, limits and sensor range of the benchmark documents (absolute units).
+LIMITS = {"actuator": {"u_min": -8.0, "u_max": 12.0}, "operating_point": {"u0": 2.0, "y0": 10.0},
+          "sensor": {"y_min": -90.0, "y_max": 110.0}}
+
+
 def _doc():
     sec = rfl_section(relative_degree=1, b0=-0.58, k=chain_gains([-8.0]), order=3, L=50.0)
-    return {"dt": DT, "actuator": {"u_min": -10.0, "u_max": 10.0}, "rfl": sec}
+    return {"dt": DT, **LIMITS, "rfl": sec}
 
 
 def python_loop(sys, doc, d):
     """The same computation as the compiled kernel, interpreted."""
-    ctrl = Controller.from_dict(doc, kind="rfl")
+    ctrl = Controller.from_design(doc, kind="rfl")
     Ad, Bd = zoh(sys.A, sys.B, DT)
     Bd = Bd[:, 0]
     C = np.asarray(sys.C)[0]
     D = float(np.asarray(sys.D)[0, 0])
     x = np.zeros(3)
-    u_prev = 0.0
+    du_prev = 0.0
     u_out = np.empty(d.size)
     for k in range(d.size):
-        y = C @ x + D * u_prev + d[k]
+        y = ctrl.y0 + C @ x + D * du_prev + d[k]
         u = ctrl.step(y)
         u_out[k] = u
-        x = Ad @ x + Bd * u
-        u_prev = u
+        x = Ad @ x + Bd * (u - ctrl.u0)
+        du_prev = u - ctrl.u0
     return u_out
 
 
@@ -68,21 +79,22 @@ def main(quick: bool = False):
     # ---- 1. one core
     numba.set_num_threads(1)
     simulate_lti_batch([sys], doc, kind="rfl", t_final=1000 * DT, output_disturbance=d[:1000])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     u_py = python_loop(sys, doc, d[:n_py])
-    t_py = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t_py, c_py = time.perf_counter() - t0, time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
     resp = simulate_lti_batch([sys], doc, kind="rfl", t_final=n_jit * DT,
                               output_disturbance=d[:n_jit], decimate=1000)
-    t_jit = time.perf_counter() - t0
+    t_jit, c_jit = time.perf_counter() - t0, time.process_time() - c0
     chk = simulate_lti_batch([sys], doc, kind="rfl", t_final=n_py * DT,
                              output_disturbance=d[:n_py])
     agree = float(np.max(np.abs(chk.u[0] - u_py)))
     rate_py, rate_jit = n_py / t_py, n_jit / t_jit
     print("platform loop (3-state plant, 4-state HOSM observer, RFL r=1), one core")
-    print(f"  plain Python loop : {rate_py:12,.0f} steps/s  ({n_py} steps, {t_py:.2f} s)")
-    print(f"  compiled (numba)  : {rate_jit:12,.0f} steps/s  ({n_jit} steps, {t_jit:.2f} s, "
-          "incl. ZOH + output arrays)")
+    print(f"  plain Python loop : {rate_py:12,.0f} steps/s  ({n_py} steps, {t_py:.2f} s wall, "
+          f"{c_py:.2f} s CPU: {n_py / c_py:,.0f} steps/CPU-s)")
+    print(f"  compiled (numba)  : {rate_jit:12,.0f} steps/s  ({n_jit} steps, {t_jit:.2f} s wall, "
+          f"{c_jit:.2f} s CPU: {n_jit / c_jit:,.0f} steps/CPU-s; incl. ZOH + output arrays)")
     print(f"  ratio             : {rate_jit / rate_py:12,.0f} x   (target >= 5e6 steps/s: "
           f"{'met' if rate_jit >= 5e6 else 'NOT met'})")
     print(f"  max |u_compiled - u_python| = {agree:.1e}; max |e| = "
@@ -103,26 +115,28 @@ def main(quick: bool = False):
     for kind, gdoc in (("rfl", doc), ("lmi", _lmi_doc(sys))):
         simulate_lti_batch(tuple(a[:2] for a in arrays), gdoc, kind=kind, t_final=100 * DT,
                            output_disturbance=dd[:100], noise_std=0.01)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = simulate_lti_batch(arrays, gdoc, kind=kind, t_final=N * DT, output_disturbance=dd,
                                noise_std=0.01, seed=1, decimate=100)
-        el = time.perf_counter() - t0
-        print(f"batch {kind}: {S} scenarios x {N} steps on {numba.get_num_threads()} threads: "
-              f"{el:.2f} s ({S * N / el:,.0f} steps/s; target < 20 s: "
-              f"{'met' if el < 20 else 'NOT met'}); diverged {int(r.diverged.sum())}")
+        el, cpu = time.perf_counter() - t0, time.process_time() - c0
+        nt = numba.get_num_threads()
+        print(f"batch {kind}: {S} scenarios x {N} steps on {nt} threads: {el:.2f} s wall "
+              f"({S * N / el:,.0f} steps/s; target < 20 s: {'met' if el < 20 else 'NOT met'}), "
+              f"{cpu:.2f} s CPU (= {cpu / nt:.2f} s on {nt} idle cores); "
+              f"diverged {int(r.diverged.sum())}, faulted {int(r.faulted.sum())}")
 
 
 def _lmi_doc(sys):
     import control
 
-    from designer.runtime import lmi_observer_zoh
+    from designer.control.deploy import augment_integrator_continuous, continuous_controller
 
     A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
-    K = -control.place(A, B, [-6, -7, -8])
+    Aa, Ba, _, _ = augment_integrator_continuous(A, B, C, D)
+    Ka = -control.place(Aa, Ba, [-5, -6, -7, -8])
     L = control.place(A.T, C.T, [-20, -22, -24]).T
-    Phi, Gamma = lmi_observer_zoh(A, B, C, D, L, DT)
-    return {"dt": DT, "lmi": {"K": K.tolist(),
-                              "observer": {"Phi": Phi.tolist(), "Gamma": Gamma.tolist()}}}
+    sec = continuous_controller(A, B, C, D, L, Ka[:, :3], DT, Kq=float(Ka[0, 3]))
+    return {"dt": DT, **LIMITS, "lmi": {"controller": sec}}
 
 
 if __name__ == "__main__":

@@ -163,7 +163,7 @@ def _print_design_summary(result) -> None:
     labels = (("hinf", "H-inf"), ("h2", "H2"))
     bounds = "".join(f", {label} bound {lmi['bounds'][key]:.4g}" for key, label in labels
                      if isinstance(lmi["bounds"].get(key), float))
-    print(f"LMI: {'certified' if lmi['certified'] else 'NOT certified'}{bounds}")
+    print(f"LMI: {'certified' if lmi['status'] == 'certified' else 'NOT certified'}{bounds}")
     print(f"RFL: r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, k = "
           + ", ".join(f"{k:.4g}" for k in rfl["k"]))
     head = f"{'controller':<12} {'scenario':<18} {'rejection s':>12} {'err. ampl.':>11} {'TV(u)':>10}"

@@ -26,6 +26,7 @@ from identification.identify import IdentifiedModel
 from identification.io import identify_recordings, models_document
 
 from .config import DesignConfig
+from .control.deploy import seal_gains
 
 __all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "ARTIFACTS"]
 
@@ -133,48 +134,48 @@ def _nominal_model(poly):
     return A, B, C, D
 
 
+def _lmi_status(res, obs, loop_stable) -> str:
+    """The one status of the LMI controller (gains.json ``lmi.status``)."""
+    if res.status == "certified" and obs.certified and loop_stable:
+        return "certified"
+    for st in (res.status, obs.status):
+        if st in ("infeasible", "solver_error"):
+            return st
+    return "uncertified"
+
+
 def _lmi_section(res, obs, poly, dt):
-    from .runtime import lmi_observer_zoh
+    from .control.deploy import continuous_controller
 
     A, B, C, D = _nominal_model(poly)
-    section = {"certified": False, "status": res.status, "observer_status": obs.status,
-               "K": None if res.K is None else res.K, "bounds": dict(res.bounds)}
+    controller = None
     if res.K is not None and obs.L is not None:
-        Phi, Gamma = lmi_observer_zoh(A, B, C, D, obs.L, dt, input_memory=True)
-        section["observer"] = {"L": obs.L, "A": A, "B": B, "C": C, "D": D, "Phi": Phi,
-                               "Gamma": Gamma, "discretization": "zoh", "input_memory": True,
-                               "model": "centre of the polytope (mean of the vertex matrices)"}
-    return section
+        controller = continuous_controller(A, B, C, D, obs.L, res.K, dt)
+    return {"status": _lmi_status(res, obs, False), "domain": "continuous",
+            "stages": {"synthesis": res.status, "observer": obs.status, "deployed_loop": None},
+            "bounds": dict(res.bounds), "controller": controller,
+            "design": {"K": res.K, "L": obs.L, "integrator": None,
+                       "observer_model": {"A": A, "B": B, "C": C, "D": D,
+                                          "description": "centre of the polytope (mean of the "
+                                                         "vertex matrices)"},
+                       "discretization": "ZOH of the continuous observer with input memory"}}
 
 
 def _sampled_loop_radius(plants, gains: dict, dt: float) -> np.ndarray:
     """Spectral radius of the sampled LMI output-feedback loop (no saturation), per plant.
 
-    The controller is the deployable one (:class:`designer.runtime.Controller` built from
-    ``gains``), with the runtime's timing: ``u[k] = K x̂[k]``, then the sample
-    ``e[k] = C x[k] + D u[k−1]`` advances ``x̂[k+1] = Φ x̂[k] + Γ [u[k]; e[k]]``; the plant is
-    ZOH-discretized. Loop state ``[x; x̂; u[k−1]]``.
+    The controller is the deployed ``lmi.controller`` with the runtime's timing; each plant
+    is ZOH-sampled with the same timing (:func:`designer.simulation.plants.sampled_batch`)
+    and the loop matrix is :func:`designer.control.deploy.closed_loop_matrix`.
     """
-    from .runtime import Controller
-    from .simulation.plants import zoh_batch
+    from .control.deploy import closed_loop_matrix
+    from .simulation.plants import sampled_batch
 
-    p = Controller.from_dict(gains, kind="lmi").params
-    K = p["K"].reshape(1, -1)
-    Phi, G = p["Phi"], p["Gamma"]
-    Gu, Ge = G[:, :1], G[:, 1:]
-    m = Phi.shape[0]
-    Ads, Bds = zoh_batch(plants.A, plants.B, dt)
-    radii = []
-    for Ad, Bd, C, D in zip(Ads, Bds, plants.C, plants.D, strict=True):
-        n = Ad.shape[0]
-        M = np.block([
-            [Ad, Bd @ K, np.zeros((n, 1))],
-            [Ge @ C, Phi + Gu @ K, Ge @ D],
-            [np.zeros((1, n)), K, np.zeros((1, 1))],
-        ])
-        assert M.shape == (n + m + 1, n + m + 1)
-        radii.append(float(np.max(np.abs(np.linalg.eigvals(M)))))
-    return np.array(radii)
+    sec = gains["lmi"]["controller"]
+    A, B, C = sampled_batch(plants.A, plants.B, plants.C, plants.D, dt)
+    return np.array([float(np.max(np.abs(np.linalg.eigvals(
+        closed_loop_matrix((A[s], B[s][:, None], C[s][None]), sec, dt)))))
+        for s in range(A.shape[0])])
 
 
 def _rfl_design(models, cfg: DesignConfig):
@@ -204,6 +205,7 @@ def _rfl_design(models, cfg: DesignConfig):
         for name, res in zip(names, choice.fits, strict=True) for f in res.fits]
     section["b0_per_model"] = b0s.tolist()
     section["selection"] = "auto" if cfg.get("rfl.relative_degree") == "auto" else "config"
+    section["status"] = "uncertified"  # no certificate for the RFL (gains.json certificate.rfl is null)
     return section, choice
 
 
@@ -277,7 +279,7 @@ def _identify(cfg: DesignConfig):
 def _controllers(gains: dict, rfl: dict, thesis: dict | None):
     """(name, kind, gains document, description) of every controller to validate."""
     out = []
-    if "observer" in gains["lmi"]:
+    if gains["lmi"].get("controller") is not None:
         out.append(("lmi", "lmi", gains,
                     "LMI state feedback (mixed H2/Hinf + pole region) with the robust Luenberger observer"))
     poles = ", ".join(f"{p:g}" for p in rfl["poles"])
@@ -326,28 +328,34 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
                                      poly.labels, count=cfg.get("validation.interior_points"),
                                      seed=cfg.get("validation.seed"))
             actuator = {"u_min": cfg.get("controller.u_min"), "u_max": cfg.get("controller.u_max")}
-            gains = {"dt": dt, "actuator": actuator, "plant_basis": PLANT_BASIS, "lmi": lmi_section,
-                     "rfl": rfl}
+            gains = {"dt": dt, "units": {"input": "V", "output": "model output unit", "time": "s"},
+                     "operating_point": {"u0": 0.0, "y0": 0.0, "rule": OPERATING_POINT_RULE},
+                     "actuator": actuator, "sensor": _sensor_range(models),
+                     "plant_basis": PLANT_BASIS, "lmi": lmi_section, "rfl": rfl}
             radii = None
-            if "observer" in lmi_section:
+            if lmi_section["controller"] is not None:
                 radii = _sampled_loop_radius(plants, gains, dt)
-                lmi_section["sampled_loop"] = {
+                lmi_section["stages"]["deployed_loop"] = {
+                    "proved": "spectral radius < 1 of the sampled output-feedback loop (runtime "
+                              "arithmetic, ZOH plants, saturation-free) on the validated plants "
+                              "(vertices and interior points), not on the whole polytope",
                     "max_spectral_radius": float(radii.max()), "plants": len(radii),
                     "unstable_plants": [lab for lab, r in zip(plants.labels, radii, strict=True) if r >= 1.0],
                     "stable": bool(radii.max() < 1.0)}
-                lmi_section["certified"] = bool(res.status == "certified" and obs.certified
-                                                and radii.max() < 1.0)
+                lmi_section["status"] = _lmi_status(res, obs, bool(radii.max() < 1.0))
             validation = run_validation_suite(plants, _controllers(gains, rfl, thesis), _scenarios(cfg),
                                               seed=cfg.get("validation.seed"))
             validation["assumptions"] = _assumption_checks(models, choice, rfl, radii, dt)
             if thesis is not None:
                 validation["thesis_rfl"] = thesis
             validation["verdict"] = _verdict(validation)
+            gains["verdict"] = _gains_verdict(validation["verdict"])
+            gains["certificate"] = {"lmi": lmi_section["stages"]["deployed_loop"], "rfl": None}
     found = [str(w.message) for w in caught if issubclass(w.category, DesignerWarning)]
     found += list(res.warnings) + notes + [f"RFL: {w}" for w in choice.warnings]
     found += _saturation_warnings(validation["summary"])
-    if not lmi_section["certified"]:
-        loop = lmi_section.get("sampled_loop")
+    if lmi_section["status"] != "certified":
+        loop = lmi_section["stages"]["deployed_loop"]
         found.append(f"LMI design is not certified (synthesis: {res.status}, observer: {obs.status}"
                      + ("" if loop is None else ", sampled output-feedback loop: max spectral radius "
                         f"{loop['max_spectral_radius']:.4f} on {len(loop['unstable_plants'])} of "
@@ -356,8 +364,10 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None) -> Desig
     synthesis_doc = res.to_dict()
     synthesis_doc["observer"] = obs.to_dict()
     gains["provenance"] = _provenance(cfg, models)
+    gains = seal_gains(gains)
     return DesignResult(models=tuple(models), models_doc=models_document(models), synthesis_doc=synthesis_doc,
-                        gains_doc=gains, validation_doc=validation, certified=bool(lmi_section["certified"]),
+                        gains_doc=gains, validation_doc=validation,
+                        certified=lmi_section["status"] == "certified",
                         timings=prog.timings, warnings=tuple(validation["warnings"]), name=cfg.get("name"))
 
 
@@ -385,6 +395,33 @@ def _verdict(validation: dict) -> dict:
     for c in out.values():
         c["ok"] = c["diverged"] == 0
     return out
+
+
+def _gains_verdict(verdict: dict) -> dict:
+    """gains.json ``verdict.<controller>.{pass, failed, worst}`` from the validation verdict."""
+    out = {}
+    for name, v in verdict.items():
+        failed = [] if v["ok"] else [{"requirement": "no divergence", "scenario": None,
+                                      "plant": None, "value": v["diverged"], "limit": 0}]
+        out[name] = {"pass": bool(v["ok"]), "failed": failed, "worst": None}
+    return out
+
+
+#: Operating point written to gains.json: the models are identified in the recorded units and
+#: the controller regulates around their origin.
+OPERATING_POINT_RULE = "origin of the identified models (u0 = 0, y0 = 0)"
+#: Plausible sensor range: the recorded output range widened by this many spans on each side.
+SENSOR_RANGE_SPANS = 10.0
+
+
+def _sensor_range(models) -> dict:
+    ys = [np.asarray(m.recording.y, dtype=float) for m in models]
+    lo, hi = min(float(y.min()) for y in ys), max(float(y.max()) for y in ys)
+    span = max(hi - lo, 1e-9 * max(1.0, abs(lo), abs(hi)))
+    return {"y_min": min(lo - SENSOR_RANGE_SPANS * span, 0.0),
+            "y_max": max(hi + SENSOR_RANGE_SPANS * span, 0.0),
+            "rule": f"recorded output range [{lo:.6g}, {hi:.6g}] widened by {SENSOR_RANGE_SPANS:g} "
+                    "spans on each side (and containing y0)"}
 
 
 def _provenance(cfg: DesignConfig, models) -> dict:

@@ -340,7 +340,7 @@ def rfl_controller(*, dt: float, u_min: float = DEFAULT_U_MIN, u_max: float = DE
     """A runtime :class:`~designer.runtime.Controller` (kind "rfl") from :func:`rfl_section`
     arguments."""
     doc = {"dt": dt, "actuator": {"u_min": u_min, "u_max": u_max}, "rfl": rfl_section(**section)}
-    return Controller.from_dict(doc, kind="rfl")
+    return Controller.from_design(doc, kind="rfl")
 
 
 # ---------------------------------------------------------------------------- laws

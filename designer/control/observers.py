@@ -253,14 +253,16 @@ class ExtendedStateObserver:
         return self.xi, self.f
 
     def linear_controller(self, k) -> dict:
-        """``lmi``-kind section running ``u = (1/b0)(−f̂ − k·ξ̂)`` with this observer."""
+        """``lmi``-kind section running ``u = (1/b0)(−f̂ − k·ξ̂)`` with this observer (no
+        certificate: ``status`` is ``"uncertified"``; the observer runs on ``y − y0``)."""
         k = np.asarray(k, dtype=float).reshape(-1)
         if k.size != self.relative_degree:
             raise ConfigError(f"ESO law: expected {self.relative_degree} gains, got {k.size}")
         K = -np.concatenate([k, [1.0]]) / self.b0
-        return {"K": K.reshape(1, -1).tolist(),
-                "observer": {"Phi": self.Phi.tolist(), "Gamma": self.Gamma.tolist(),
-                             "discretization": "zoh"}}
+        from designer.control.deploy import observer_form_controller
+
+        return {"status": "uncertified",
+                "controller": observer_form_controller(self.Phi, self.Gamma, K.reshape(1, -1))}
 
 
 @dataclass(frozen=True)

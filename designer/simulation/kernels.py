@@ -3,20 +3,32 @@
 The controller arithmetic is *not* re-implemented here: the plain functions of
 :mod:`designer.runtime` are compiled unchanged (same code objects) with ``numba.njit``, their
 module globals rebound to the compiled versions so that they can call each other in
-nopython mode. The batch kernels loop over scenarios with ``numba.prange``.
+nopython mode. The batch kernel loops over scenarios with ``numba.prange``.
 
-Sampling convention of one step k (both kernels)::
+Sampling convention of one step k (plants are strictly proper discrete triples at the
+controller dt, in deviation units around the operating point ``(u0, y0)``)::
 
-    y[k]      = C x[k] + D u[k-1] + d_out[k]          (sample, then actuate)
+    y[k]      = y0 + C x[k] + d_out[k]                  (sample, then actuate)
     y_meas[k] = y[k] + noise[k]
-    u[k]      = controller(y_meas[k] - r[k])          (runtime step; saturated inside)
-    x[k+1]    = Ad x[k] + Bd (u[k] + d_in[k])         (exact ZOH of the plant)
+    u[k]      = controller(y_meas[k], r[k])             (runtime step: clipped, or a fault)
+    x[k+1]    = A x[k] + B (u[k] − u0 + d_in[k])
+
+A fault of the runtime (reading or set point refused, non-finite state) stops the scenario:
+its code and sample are stored in ``faults[s]`` and the remaining stored samples are NaN.
+
+The runtime's functions are inlined into the kernels (``inline="always"``: no call overhead
+and no reference counting of the shared parameter arrays per step). numba's on-disk cache
+only watches the file that defines a function, so a kernel cached with an older runtime would
+keep running the old arithmetic: :func:`_refresh_cache` drops the cached kernels whenever the
+SHA-256 of ``designer/runtime.py`` changes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import types
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -24,10 +36,10 @@ from numba import prange
 
 from designer import runtime as _rt
 
-__all__ = ["hosm_advance", "rfl_law", "rfl_step", "lmi_step", "rfl_batch", "lmi_batch",
-           "N_STATS", "STAT_NAMES"]
+__all__ = ["input_fault", "hosm_advance", "rfl_step", "lmi_step", "batch", "KIND_RFL",
+           "KIND_LMI", "N_STATS", "STAT_NAMES", "sosm_lti_loop"]
 
-_RUNTIME_KERNELS = ("hosm_advance", "rfl_law", "rfl_step", "lmi_step")
+_RUNTIME_KERNELS = ("input_fault", "hosm_advance", "rfl_step", "lmi_step")
 
 
 def _compile_runtime():
@@ -36,38 +48,19 @@ def _compile_runtime():
     for name in _RUNTIME_KERNELS:
         f = getattr(_rt, name)
         clone = types.FunctionType(f.__code__, ns, name, f.__defaults__, f.__closure__)
-        out[name] = ns[name] = numba.njit(cache=True, fastmath=False)(clone)
+        out[name] = ns[name] = numba.njit(cache=True, fastmath=False, inline="always")(clone)
     return out
 
 
 _jitted = _compile_runtime()
+input_fault = _jitted["input_fault"]
 hosm_advance = _jitted["hosm_advance"]
-rfl_law = _jitted["rfl_law"]
 rfl_step = _jitted["rfl_step"]
 lmi_step = _jitted["lmi_step"]
 
-#: Full-rate per-scenario accumulators stored in ``stats[:, i]``.
+#: Full-rate per-scenario accumulators stored in ``stats[:, i]`` (up to a fault).
 STAT_NAMES = ("iae", "ise", "max_abs_e", "tv", "energy", "max_abs_u", "sat_fraction")
 N_STATS = len(STAT_NAMES)
-
-
-@numba.njit(cache=True, inline="always")
-def _plant_out(C, D, x, u_prev, n):
-    y = D * u_prev
-    for i in range(n):
-        y += C[i] * x[i]
-    return y
-
-
-@numba.njit(cache=True, inline="always")
-def _plant_step(Ad, Bd, x, xn, u, n):
-    for i in range(n):
-        acc = Bd[i] * u
-        for j in range(n):
-            acc += Ad[i, j] * x[j]
-        xn[i] = acc
-    for i in range(n):
-        x[i] = xn[i]
 
 
 @numba.njit(cache=True, inline="always")
@@ -82,60 +75,87 @@ def _gauss_pair():
 
 
 @numba.njit(cache=True, inline="always")
-def _accumulate(st, e, u, u_prev, k, dt, u_min, u_max):
+def _accumulate(st, e, u, u_prev, u0, k, dt, u_min, u_max):
     ae = abs(e)
     st[0] += ae * dt
     st[1] += e * e * dt
-    if math.isnan(ae):
-        st[2] = math.inf  # diverged: keep it visible in max_abs_e
-    elif ae > st[2]:
+    if ae > st[2]:
         st[2] = ae
     if k > 0:
         st[3] += abs(u - u_prev)
-    st[4] += u * u * dt
+    du = u - u0
+    st[4] += du * du * dt
     if abs(u) > st[5]:
         st[5] = abs(u)
     if u <= u_min or u >= u_max:
         st[6] += 1.0
 
 
-#: Controller kinds of :func:`_batch`.
+#: Controller kinds of :func:`batch`.
 KIND_RFL, KIND_LMI = 0, 1
 
 
 @numba.njit(parallel=True, cache=True)
-def _batch(kind, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-           T, c, g, h, substeps, r, k, inv_b0, Phi, Gamma, K, u_min, u_max, z0,
-           Y, YM, U, E, stats, XR, ZR):
-    """Closed loop of S LTI plants with one runtime controller kernel; fills Y, YM, U, E, stats.
+def batch(kind, A, B, C, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
+          F, Gu, Gy, K, Kq, nq, aw,
+          T, c, g, h, substeps, rdeg, k, inv_b0,
+          u0, y0, u_min, u_max, y_min, y_max, nc,
+          Y, YM, U, E, stats, faults, XR, ZR):
+    """Closed loop of S strictly proper discrete plants with one runtime controller kind.
 
-    ``kind`` selects the controller: :data:`KIND_RFL` uses ``T, c, g, h, substeps, r, k,
-    inv_b0`` (:func:`rfl_step`), :data:`KIND_LMI` uses ``Phi, Gamma, K`` (:func:`lmi_step`);
-    the other set is ignored. ``dout``, ``din``, ``ref`` are (S, N) (zero-stride broadcasts are
-    fine); ``noise`` is (S, N) or (0, N) (then ``noise_std`` > 0 draws from numba's generator).
-    ``XR`` (S, N', n) and ``ZR`` (S, N', nz) receive the plant and observer states at the stored
-    samples (before the update) unless their first dimension is 0.
+    Parameters
+    ----------
+    kind : int
+        :data:`KIND_LMI` uses ``F, Gu, Gy, K, Kq, nq, aw`` (:func:`lmi_step`), :data:`KIND_RFL`
+        uses ``T, c, g, h, substeps, rdeg, k, inv_b0`` (:func:`rfl_step`); the other set is
+        ignored.
+    A (S, n, n), B (S, n), C (S, n)
+        Plants at the controller dt, deviation units.
+    x0 : (S, n)
+    dout, din, ref : (S, N)
+        Output disturbance (output units), input disturbance (actuator units), set point
+        (absolute, sensor units); zero-stride broadcasts are fine.
+    noise : (S, N) or (0, N)
+        Explicit sensor noise; with shape (0, N) and ``noise_std`` > 0 the noise is drawn from
+        numba's generator seeded with ``seed + s``.
+    nc : int
+        Controller state size (N for LMI, m + 1 for RFL), without the integrator.
+    Y, YM, U, E : (S, N')
+        Outputs at every ``decim``-th sample: y, y_meas, u, e = y − r.
+    stats : (S, N_STATS)
+    faults : (S, 2) int64
+        ``[code, sample]`` of the first runtime fault (``[0, -1]`` without one).
+    XR (S, N', n), ZR (S, N', nc + nq)
+        Plant and controller states at the stored samples (before the update) unless their
+        first dimension is 0.
     """
-    S = Ad.shape[0]
-    n = Ad.shape[1]
+    S = A.shape[0]
+    n = A.shape[1]
     N = dout.shape[1]
+    Nd = Y.shape[1]
     use_rng = noise.shape[0] == 0 and noise_std > 0.0
+    record = XR.shape[0] > 0
     for s in prange(S):
         if use_rng:
             np.random.seed(seed + s)  # noqa: NPY002 (numba: per-thread legacy state)
         x = x0[s].copy()
         xn = np.zeros(n)
-        z = z0.copy()
-        nz = z.shape[0]
-        zprev = np.zeros(nz)
-        work = np.zeros(nz)
+        xs = np.zeros(nc)
+        q = np.zeros(nq)
+        work = np.zeros(nc)
         st = np.zeros(stats.shape[1])
-        u_prev = 0.0
+        faults[s, 0] = 0
+        faults[s, 1] = -1
+        u_prev = u0
         cnt = 0
         spare = 0.0
         have_spare = False
+        ran = N
         for kk in range(N):
-            y = _plant_out(C[s], D[s], x, u_prev, n) + dout[s, kk]
+            yd = 0.0
+            for i in range(n):
+                yd += C[s, i] * x[i]
+            y = y0 + yd + dout[s, kk]
             if use_rng:
                 if have_spare:
                     gz = spare
@@ -149,56 +169,77 @@ def _batch(kind, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, d
             else:
                 ym = y
             rk = ref[s, kk]
-            if XR.shape[0] > 0:
-                for i in range(nz):
-                    zprev[i] = z[i]
+            if record and cnt == 0:
+                j = kk // decim
+                for i in range(n):
+                    XR[s, j, i] = x[i]
+                for i in range(nc):
+                    ZR[s, j, i] = xs[i]
+                for i in range(nq):
+                    ZR[s, j, nc + i] = q[i]
             if kind == KIND_RFL:
-                u = rfl_step(z, ym - rk, T, c, g, h, substeps, r, k, inv_b0, u_min, u_max)
+                u, code = rfl_step(xs, ym, rk, T, c, g, h, substeps, rdeg, k, inv_b0, u0,
+                                   u_min, u_max, y_min, y_max, work)
             else:
-                u = lmi_step(z, ym - rk, Phi, Gamma, K, u_min, u_max, work)
+                u, code = lmi_step(xs, q, ym, rk, F, Gu, Gy, K, Kq, u0, y0, dt, u_min, u_max,
+                                   y_min, y_max, aw, work)
+            if code != 0:
+                faults[s, 0] = code
+                faults[s, 1] = kk
+                ran = kk
+                first = (kk + decim - 1) // decim
+                if cnt == 0:  # this sample is stored: keep what was seen, no command
+                    j = kk // decim
+                    Y[s, j] = y
+                    YM[s, j] = ym
+                    U[s, j] = math.nan
+                    E[s, j] = y - rk
+                    first = j + 1
+                for j in range(first, Nd):
+                    Y[s, j] = math.nan
+                    YM[s, j] = math.nan
+                    U[s, j] = math.nan
+                    E[s, j] = math.nan
+                    if record:
+                        for i in range(n):
+                            XR[s, j, i] = math.nan
+                        for i in range(nc + nq):
+                            ZR[s, j, i] = math.nan
+                break
             e = y - rk
-            _accumulate(st, e, u, u_prev, kk, dt, u_min, u_max)
+            _accumulate(st, e, u, u_prev, u0, kk, dt, u_min, u_max)
             if cnt == 0:
                 j = kk // decim
                 Y[s, j] = y
                 YM[s, j] = ym
                 U[s, j] = u
                 E[s, j] = e
-                if XR.shape[0] > 0:
-                    for i in range(n):
-                        XR[s, j, i] = x[i]
-                    for i in range(nz):
-                        ZR[s, j, i] = zprev[i]
-            _plant_step(Ad[s], Bd[s], x, xn, u + din[s, kk], n)
+            ud = u - u0 + din[s, kk]
+            for i in range(n):
+                acc = B[s, i] * ud
+                for jj in range(n):
+                    acc += A[s, i, jj] * x[jj]
+                xn[i] = acc
+            for i in range(n):
+                x[i] = xn[i]
             u_prev = u
             cnt += 1
             if cnt == decim:
                 cnt = 0
-        st[6] /= N
+        st[6] = st[6] / ran if ran > 0 else 0.0
         for i in range(st.shape[0]):
             stats[s, i] = st[i]
 
 
-_NO_MATRIX = np.zeros((1, 1))
-_NO_VECTOR = np.zeros(1)
-
-
-def rfl_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-              T, c, g, h, substeps, r, k, inv_b0, u_min, u_max, z0,
-              Y, YM, U, E, stats, XR, ZR):
-    """Closed loop of S LTI plants with the RFL runtime kernel (see :func:`_batch`)."""
-    _batch(KIND_RFL, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-           T, c, g, h, substeps, r, k, inv_b0, _NO_MATRIX, np.zeros((1, 2)), _NO_VECTOR,
-           u_min, u_max, z0, Y, YM, U, E, stats, XR, ZR)
-
-
-def lmi_batch(Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-              Phi, Gamma, K, u_min, u_max, z0,
-              Y, YM, U, E, stats, XR, ZR):
-    """Closed loop of S LTI plants with the LMI (linear observer) runtime kernel."""
-    _batch(KIND_LMI, Ad, Bd, C, D, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
-           _NO_MATRIX, _NO_VECTOR, _NO_VECTOR, 0.0, 1, 1, _NO_VECTOR, 1.0, Phi, Gamma, K,
-           u_min, u_max, z0, Y, YM, U, E, stats, XR, ZR)
+@numba.njit(cache=True, inline="always")
+def _plant_step(Ad, Bd, x, xn, u, n):
+    for i in range(n):
+        acc = Bd[i] * u
+        for j in range(n):
+            acc += Ad[i, j] * x[j]
+        xn[i] = acc
+    for i in range(n):
+        x[i] = xn[i]
 
 
 @numba.njit(cache=True)
@@ -245,3 +286,28 @@ def sosm_lti_loop(Ads, Bds, seg_start, C, x0, R, dt, T, c, g, h, substeps, b, k1
         U[kk] = u
         hosm_advance(z, s1, u, T, c, g, h, substeps)
         _plant_step(Ads[seg], Bds[seg], x, xn, u, n)
+
+
+#: Kernels whose compiled code embeds the runtime's functions.
+_RUNTIME_USERS = (batch, sosm_lti_loop)
+
+
+def _refresh_cache() -> None:
+    """Drop numba's cached kernels when ``designer/runtime.py`` changed since they were cached
+    (numba would otherwise load kernels compiled with the old runtime arithmetic)."""
+    digest = hashlib.sha256(Path(_rt.__file__).read_bytes()).hexdigest()
+    try:
+        stamp = Path(batch._cache._cache_path) / "kernels.runtime.sha256"
+        if stamp.is_file() and stamp.read_text().strip() == digest:
+            return
+        for disp in _RUNTIME_USERS:
+            disp._cache.flush()
+        stamp.write_text(digest + "\n")
+    except (AttributeError, OSError):  # no usable cache: compile in this process, never load
+        from numba.core.caching import NullCache
+
+        for disp in _RUNTIME_USERS:
+            disp._cache = NullCache()
+
+
+_refresh_cache()

@@ -29,6 +29,8 @@ __all__ = [
     "dc_motor",
     "zoh",
     "zoh_batch",
+    "sampled_batch",
+    "stack_sampled",
     "LTIPlant",
     "LuGreArmParams",
     "LUGRE_ARM_TABLE_4_1",
@@ -62,6 +64,70 @@ def zoh_batch(A, B, dt):
     big[:, :n, n:] = B * dt
     E = stack_expm(big)
     return E[:, :n, :n].copy(), E[:, :n, n:].copy()
+
+
+def sampled_batch(A, B, C, D, dt):
+    """Continuous SISO plants as strictly proper discrete triples at ``dt`` (runtime timing).
+
+    The controller reads ``y[k]`` before ``u[k]`` acts, so a feedthrough ``D`` reaches the
+    sample through ``u[k-1]``: when any ``D != 0`` every plant gets the memory state
+    ``u[k-1]`` (the triple of :meth:`identification.sampled.SampledModel.augmented` for zero
+    dead time, computed here with one stacked exponential)::
+
+        A_d = [[e^{A dt}, 0], [0, 0]],  B_d = [[∫ e^{A s} ds B], [1]],  C_d = [C, D]
+
+    Parameters
+    ----------
+    A (S, n, n), B (S, n, 1), C (S, 1, n), D (S, 1, 1) : ndarray
+    dt : float
+
+    Returns
+    -------
+    Ad (S, N, N), Bd (S, N), Cd (S, N) : ndarray
+        N = n, or n + 1 with input memory.
+    """
+    A = np.asarray(A, dtype=float)
+    S, n = A.shape[0], A.shape[1]
+    Phi, Gam = zoh_batch(A, np.asarray(B, dtype=float).reshape(S, n, 1), dt)
+    C = np.asarray(C, dtype=float).reshape(S, n)
+    D = np.asarray(D, dtype=float).reshape(S)
+    if not np.any(D != 0.0):
+        return (np.ascontiguousarray(Phi), np.ascontiguousarray(Gam[:, :, 0]),
+                np.ascontiguousarray(C))
+    Ad = np.zeros((S, n + 1, n + 1))
+    Ad[:, :n, :n] = Phi
+    Bd = np.zeros((S, n + 1))
+    Bd[:, :n] = Gam[:, :, 0]
+    Bd[:, n] = 1.0
+    Cd = np.concatenate([C, D[:, None]], axis=1)
+    return Ad, Bd, np.ascontiguousarray(Cd)
+
+
+def stack_sampled(models):
+    """Augmented triples of :class:`identification.sampled.SampledModel` s, memory padded to
+    the longest: ``A (S, N, N), B (S, N), C (S, N)``.
+
+    Raises
+    ------
+    DimensionError
+        When the models do not share dt or the delay-free order n.
+    """
+    from identification.errors import DimensionError
+
+    models = list(models)
+    if not models:
+        raise DimensionError("plants: expected at least one SampledModel")
+    dts = {float(m.dt) for m in models}
+    ns = {m.n for m in models}
+    if len(dts) != 1 or len(ns) != 1:
+        raise DimensionError(f"plants: SampledModels must share dt and order n for a batch, got "
+                             f"dt {sorted(dts)}, n {sorted(ns)}")
+    mem = max(m.memory for m in models)
+    trip = [m.padded(mem).augmented() for m in models]
+    A = np.stack([t[0] for t in trip])
+    B = np.stack([t[1][:, 0] for t in trip])
+    C = np.stack([t[2][0] for t in trip])
+    return A, B, C
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from designer.artifacts import read_artifact
 from designer.cli import main
 from designer.runtime import Controller
 from designer.simulation.closed_loop import simulate_lti_batch
+from identification.errors import ConfigError
 from tests.conftest import PLATFORM_DATA, REPO
 
 REPLAY_TOL = 1e-12
@@ -31,7 +32,7 @@ def test_exit_zero_and_every_artifact_valid(design_dir):
     assert code == 0
     for kind in ("models", "synthesis", "gains", "validation"):
         doc = read_artifact(out / f"{kind}.json", kind)  # validates against the shipped schema
-        assert doc["schema_version"] == 1
+        assert doc["schema_version"] == (2 if kind == "gains" else 1)
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["models.json", "synthesis.json", "gains.json", "validation.json", "report.html"]
     )
@@ -40,9 +41,9 @@ def test_exit_zero_and_every_artifact_valid(design_dir):
 def test_lmi_certified_and_gains_key_paths(design_dir):
     out, _ = design_dir
     g = json.loads((out / "gains.json").read_text())
-    assert g["lmi"]["certified"] is True
-    assert np.array(g["lmi"]["K"]).shape == (1, 3)
-    assert np.array(g["lmi"]["observer"]["L"]).shape == (3, 1)
+    assert g["lmi"]["status"] == "certified"
+    assert np.array(g["lmi"]["design"]["K"]).shape == (1, 3)
+    assert np.array(g["lmi"]["design"]["L"]).shape == (3, 1)
     assert g["rfl"]["relative_degree"] in (1, 2, 3) and g["rfl"]["b0"] != 0
     assert len(g["rfl"]["k"]) == g["rfl"]["relative_degree"]
     assert "controllable canonical" in g["plant_basis"]["description"]
@@ -97,8 +98,8 @@ def test_runtime_replay_of_the_deployed_file(design_dir):
     out, _ = design_dir
     g = json.loads((out / "gains.json").read_text())
     v = json.loads((out / "validation.json").read_text())
-    A = np.array(g["lmi"]["observer"]["A"])  # any plant will do; take the polytope centre
-    B, C, D = (np.array(g["lmi"]["observer"][k]) for k in "BCD")
+    model = g["lmi"]["design"]["observer_model"]  # any plant will do; take the polytope centre
+    A, B, C, D = (np.array(model[k]) for k in "ABCD")
     t = np.arange(0, 5.0, g["dt"])
     d = np.where(t > 0.5, 2.0, 0.0)
     for kind in ("lmi", "rfl"):
@@ -155,7 +156,9 @@ def test_infeasible_region_exit_1_one_line_with_suggestion(tmp_path, capsys):
     fail = [ln for ln in err.splitlines() if "design failed" in ln]
     assert len(fail) == 1 and "infeasible" in fail[0]
     g = json.loads((out / "gains.json").read_text())
-    assert g["lmi"]["certified"] is False  # written, and honestly marked
+    assert g["lmi"]["status"] == "infeasible"  # written, and honestly marked
+    with pytest.raises(ConfigError, match=r"lmi\.status"):  # and the runtime refuses it
+        Controller.from_json(out / "gains.json", kind="lmi")
 
 
 @pytest.mark.parametrize(

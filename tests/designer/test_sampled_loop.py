@@ -32,8 +32,8 @@ def _design(observer_alpha):
 def test_spectral_radius_predicts_simulated_growth(observer_alpha, stable):
     res = _design(observer_alpha)
     g = res.gains_doc
-    assert g["lmi"]["sampled_loop"]["stable"] is stable
-    assert g["lmi"]["certified"] is stable  # certification includes the sampled loop
+    assert g["lmi"]["stages"]["deployed_loop"]["stable"] is stable
+    assert (g["lmi"]["status"] == "certified") is stable  # certification includes the loop
     v = res.validation_doc["plants"]
     assert len(v) == 3
     A = [np.array(m.canonical.A) for m in res.models]

@@ -254,14 +254,29 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
 
 
 def _gains(models: list[dict], syn: dict) -> dict:
-    return {
-        "schema_version": 1, "dt": 0.01, "actuator": {"u_min": -10.0, "u_max": 10.0},
+    from designer.control.deploy import seal_gains
+
+    status = syn["status"] if syn["status"] in ("certified", "infeasible", "solver_error") \
+        else "uncertified"
+    return seal_gains({
+        "dt": 0.01, "units": {"input": "V", "output": "deg", "time": "s"},
+        "operating_point": {"u0": 0.0, "y0": 0.0, "rule": "origin of the models"},
+        "actuator": {"u_min": -10.0, "u_max": 10.0},
+        "sensor": {"y_min": -90.0, "y_max": 90.0, "rule": "recorded range widened"},
         "plant_basis": {"description": "controllable canonical form (B = e_n), states "
                                        "[y, y', y''] scaled", "order": 3},
-        "lmi": {"certified": syn["status"] == "certified", "K": syn["K"], "bounds": syn["bounds"],
-                "observer": {"L": syn["observer"]["L"], "Phi": np.eye(3).tolist(),
-                             "Gamma": np.zeros((3, 2)).tolist(), "discretization": "zoh",
-                             "model": "centre of the polytope"}},
+        "lmi": {"status": status, "domain": "continuous",
+                "stages": {"synthesis": syn["status"], "observer": "certified",
+                           "deployed_loop": None},
+                "bounds": syn["bounds"],
+                "controller": {"F": (0.5 * np.eye(4)).tolist(), "Gu": np.zeros((4, 1)).tolist(),
+                               "Gy": np.zeros((4, 1)).tolist(), "K": np.zeros((1, 4)).tolist(),
+                               "integrator": None, "anti_windup": "conditional"},
+                "design": {"K": syn["K"], "L": syn["observer"]["L"],
+                           "observer_model": {"description": "centre of the polytope"}}},
+        "verdict": {"lmi": {"pass": True, "failed": [], "worst": None},
+                    "rfl": {"pass": True, "failed": [], "worst": None}},
+        "certificate": {"lmi": None, "rfl": None},
         "rfl": {"relative_degree": 3, "b0": -35.2, "k": [960.0, 296.0, 30.0],
                 "poles": [-8.0, -10.0, -12.0],
                 "chain_fit": [{"r": 1, "b0": -1.2, "fit_percent": 40.1},
@@ -280,7 +295,7 @@ def _gains(models: list[dict], syn: dict) -> dict:
                                                       "sha256": m["validation"]["source"]
                                                       ["sha256"]}}
                                       for m in models]},
-    }
+    })
 
 
 @cache

@@ -103,14 +103,14 @@ def test_batch_matches_python_control_linear_loop():
     eso = ExtendedStateObserver(relative_degree=2, bandwidth=20.0, dt=dt, b0=2.0)
     sec = eso.linear_controller([4.0, 4.0])
     doc = {"dt": dt, "actuator": {"u_min": -1e6, "u_max": 1e6}, "lmi": sec}
+    c = sec["controller"]
     N = 800
     t = np.arange(N) * dt
     d_in = 0.3 * np.sin(3 * t)
     resp = simulate_lti_batch([P], doc, kind="lmi", t_final=N * dt, input_disturbance=d_in)
-    # reference: controller z+ = (Phi + Gu K) z + Ge y, u = K z ; plant x+ = Ad x + Bd (u + d)
-    K = np.asarray(sec["K"])
-    Phi, G = np.asarray(sec["observer"]["Phi"]), np.asarray(sec["observer"]["Gamma"])
-    Cd = control.ss(Phi + G[:, :1] @ K, G[:, 1:], K, 0, dt)
+    # reference: controller z+ = (F + Gu K) z + Gy y, u = K z ; plant x+ = Ad x + Bd (u + d)
+    K, F, Gu, Gy = (np.asarray(c[key]) for key in ("K", "F", "Gu", "Gy"))
+    Cd = control.ss(F + Gu @ K, Gy, K, 0, dt)
     Pd = control.c2d(P, dt, "zoh")
     loop = control.feedback(Pd, Cd, sign=+1)  # u = Cd y + d
     y_ref = control.forced_response(loop, T=t, U=d_in).outputs
@@ -120,7 +120,8 @@ def test_batch_matches_python_control_linear_loop():
 def test_batch_shapes_and_decimation():
     sys = control.ss(control.tf([1.0], [1.0, 1.0]))
     eso = ExtendedStateObserver(relative_degree=1, bandwidth=10.0, dt=0.01, b0=1.0)
-    doc = {"dt": 0.01, "lmi": eso.linear_controller([2.0])}
+    doc = {"dt": 0.01, "actuator": {"u_min": -10.0, "u_max": 10.0},
+           "lmi": eso.linear_controller([2.0])}
     full = simulate_lti_batch([sys] * 3, doc, kind="lmi", t_final=2.0,
                               output_disturbance=np.ones((3, 200)), noise_std=0.01, seed=1)
     dec = simulate_lti_batch([sys] * 3, doc, kind="lmi", t_final=2.0,
@@ -138,12 +139,13 @@ def test_batch_shapes_and_decimation():
 def test_generic_simulate_matches_batch():
     sys = control.ss(control.tf([1.0], [1.0, 1.0, 0.0]))
     eso = ExtendedStateObserver(relative_degree=2, bandwidth=15.0, dt=0.01, b0=1.0)
-    doc = {"dt": 0.01, "lmi": eso.linear_controller([4.0, 4.0])}
+    doc = {"dt": 0.01, "actuator": {"u_min": -10.0, "u_max": 10.0},
+           "lmi": eso.linear_controller([4.0, 4.0])}
     from designer.runtime import Controller
 
     t = np.arange(300) * 0.01
     d = np.where(t > 0.5, 1.0, 0.0)
-    a = simulate(LTIPlant(sys), Controller.from_dict(doc, kind="lmi"), dt=0.01, t_final=3.0,
+    a = simulate(LTIPlant(sys), Controller.from_design(doc, kind="lmi"), dt=0.01, t_final=3.0,
                  output_disturbance=d)
     b = simulate_lti_batch([sys], doc, kind="lmi", t_final=3.0, output_disturbance=d)
     np.testing.assert_allclose(a.u, b.u[0], atol=1e-12)
@@ -193,3 +195,123 @@ def test_metrics_never_settles_and_event_time():
     assert np.isinf(m.settling_time[0])
     with pytest.raises(DimensionError):
         closed_loop_metrics(t, e[:-1], e[:-1])
+
+
+# ---------------------------------------------------------------- sampled plants, units, faults
+@pytest.mark.parametrize("D", [0.0, 0.3])
+def test_sampled_batch_equals_sampled_model(D):
+    """The simulator's own sampling of continuous plants is SampledModel's exact ZOH with the
+    runtime timing (Franklin–Powell), 1e-12."""
+    from designer.simulation.plants import sampled_batch
+    from identification.sampled import SampledModel
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(4, 3, 3)) - 2 * np.eye(3)
+    B = rng.normal(size=(4, 3, 1))
+    C = rng.normal(size=(4, 1, 3))
+    Dm = np.full((4, 1, 1), D)
+    Ad, Bd, Cd = sampled_batch(A, B, C, Dm, 0.05)
+    for s in range(4):
+        a, b, c = SampledModel.from_continuous(A[s], B[s], C[s], Dm[s], 0.05).augmented()
+        np.testing.assert_allclose(Ad[s], a, atol=1e-12)
+        np.testing.assert_allclose(Bd[s], b[:, 0], atol=1e-12)
+        np.testing.assert_allclose(Cd[s], c[0], atol=1e-12)
+
+
+def test_batch_takes_discrete_triples_sampled_models_and_their_convex_combinations():
+    from designer.control.deploy import observer_form_controller
+    from identification.sampled import SampledModel
+
+    dt = 0.01
+    sys = control.ss(control.tf([2.0, 1.0], [1.0, 0.9, 4.0]))
+    eso = ExtendedStateObserver(relative_degree=1, bandwidth=15.0, dt=dt, b0=2.0)
+    sec = observer_form_controller(eso.Phi, eso.Gamma, [[-2.0, -0.5]])
+    doc = {"dt": dt, "actuator": {"u_min": -50.0, "u_max": 50.0}, "lmi": {"controller": sec}}
+    d = 0.5 * (np.arange(500) > 50)
+    kw = dict(kind="lmi", t_final=5.0, output_disturbance=d, input_disturbance=0.1)
+    cont = simulate_lti_batch([sys], doc, **kw)
+    m = SampledModel.from_continuous(sys.A, sys.B, sys.C, sys.D, dt)
+    disc = simulate_lti_batch(m.augmented(), doc, **kw)
+    sm = simulate_lti_batch([m], doc, **kw)
+    np.testing.assert_allclose(disc.u, cont.u, atol=1e-12)
+    np.testing.assert_allclose(sm.u, cont.u, atol=1e-12)
+    # vertices with different dead times share one padded state; an interior point is the
+    # convex combination of the vertex triples (the polytope's meaning)
+    m1 = SampledModel.from_continuous(sys.A, sys.B, sys.C, sys.D, dt, dead_time_s=2.5 * dt)
+    both = simulate_lti_batch([m, m1], doc, **kw)
+    assert both.fault_code.tolist() == [0, 0]
+    np.testing.assert_allclose(both.u[0], cont.u[0], atol=1e-12)
+    A, B, C = (np.stack(x) for x in zip(m.padded(m1.memory).augmented(), m1.augmented(),
+                                         strict=True))
+    mid = simulate_lti_batch((0.5 * (A[0] + A[1]), 0.5 * (B[0] + B[1]), 0.5 * (C[0] + C[1])),
+                             doc, **kw)
+    assert np.all(np.isfinite(mid.u))
+    with pytest.raises(DimensionError):
+        simulate_lti_batch((A, B[:, :2], C), doc, **kw)
+
+
+def test_batch_fault_stops_the_scenario_as_the_runtime_does():
+    """An unstable loop leaves the sensor range: the compiled scenario stops at the sample
+    where the runtime raises ControllerFault (replayed in plain Python); other scenarios go on."""
+    from designer.runtime import FAULT_READING_RANGE, Controller, ControllerFault
+
+    dt = 0.01
+    sys = control.ss(control.tf([1.0], [1.0, 1.0]))
+    eso = ExtendedStateObserver(relative_degree=1, bandwidth=10.0, dt=dt, b0=1.0)
+    doc = {"dt": dt, "actuator": {"u_min": -10.0, "u_max": 10.0},
+           "sensor": {"y_min": -5.0, "y_max": 5.0},
+           "operating_point": {"u0": 0.0, "y0": 0.0}, "lmi": eso.linear_controller([2.0])}
+    bad = control.ss(control.tf([-1.0], [1.0, -0.5]))  # wrong-sign gain, unstable
+    resp = simulate_lti_batch([sys, bad], doc, kind="lmi", t_final=30.0,
+                              output_disturbance=0.5, decimate=7)
+    assert resp.fault_code.tolist() == [0, FAULT_READING_RANGE]
+    assert resp.diverged.tolist() == [False, True]
+    k = int(resp.fault_sample[1])
+    j = -(-k // 7)
+    assert np.all(np.isnan(resp.u[1, j:])) and np.all(np.isfinite(resp.u[1, :j]))
+    assert np.all(np.isfinite(resp.u[0]))
+    ctrl = Controller.from_design(doc, kind="lmi")
+    full = simulate_lti_batch([bad], doc, kind="lmi", t_final=30.0, output_disturbance=0.5)
+    with pytest.raises(ControllerFault) as info:
+        for y in full.y_meas[0]:
+            ctrl.step(y)
+    assert info.value.sample == k == int(full.fault_sample[0])
+
+
+def test_batch_works_in_absolute_units_around_the_operating_point():
+    """Plant in deviation units around (u0, y0): shifting the operating point shifts y and u
+    by exactly (y0, u0) and changes nothing else."""
+    dt = 0.01
+    sys = control.ss(control.tf([1.0], [1.0, 1.0, 1.0]))
+    eso = ExtendedStateObserver(relative_degree=2, bandwidth=12.0, dt=dt, b0=1.0)
+    base = {"dt": dt, "lmi": eso.linear_controller([4.0, 4.0])}
+    a = simulate_lti_batch([sys], {**base, "actuator": {"u_min": -10.0, "u_max": 10.0}},
+                           kind="lmi", t_final=4.0, input_disturbance=0.3)
+    doc = {**base, "actuator": {"u_min": 30.0, "u_max": 50.0},
+           "operating_point": {"u0": 40.0, "y0": 25.0}, "sensor": {"y_min": 0.0, "y_max": 100.0}}
+    b = simulate_lti_batch([sys], doc, kind="lmi", t_final=4.0, input_disturbance=0.3)
+    np.testing.assert_allclose(b.y, a.y + 25.0, atol=1e-12)
+    np.testing.assert_allclose(b.u, a.u + 40.0, atol=1e-12)
+    np.testing.assert_allclose(b.e, a.e, atol=1e-12)  # r defaults to y0
+
+
+def test_kernel_cache_is_dropped_when_the_runtime_changes(monkeypatch):
+    """numba's cache watches only the defining file: a changed designer/runtime.py must flush
+    the cached kernels that inline it (the stamp holds the runtime's SHA-256)."""
+    import hashlib
+    from pathlib import Path
+
+    from designer import runtime
+    from designer.simulation import kernels
+
+    stamp = Path(kernels.batch._cache._cache_path) / "kernels.runtime.sha256"
+    flushed = []
+    for disp in kernels._RUNTIME_USERS:
+        monkeypatch.setattr(disp._cache, "flush", lambda d=disp: flushed.append(d))
+    stamp.write_text("an older runtime\n")
+    kernels._refresh_cache()
+    digest = hashlib.sha256(Path(runtime.__file__).read_bytes()).hexdigest()
+    assert stamp.read_text().strip() == digest
+    assert flushed == list(kernels._RUNTIME_USERS)
+    kernels._refresh_cache()  # unchanged runtime: nothing dropped
+    assert len(flushed) == len(kernels._RUNTIME_USERS)

@@ -224,6 +224,24 @@ def _arm_b0():
     return LuGreArm().params.kc / LuGreArm().params.J
 
 
+class _ErrorFed:
+    """ADRC as in the comparison: its observer runs on the tracking error ``e = y − r``.
+
+    The runtime's LMI kind feeds its observer ``y − y0`` (the reference acts only through an
+    integrator), so the ESO + law of the baseline is given the error as its reading (r = 0).
+    """
+
+    def __init__(self, ctrl):
+        self.ctrl = ctrl
+        self.dt = ctrl.dt
+
+    def reset(self):
+        self.ctrl.reset()
+
+    def step(self, y, r=0.0):
+        return self.ctrl.step(float(y) - float(r))
+
+
 def _arm_controllers():
     b0 = _arm_b0()
     k = chain_gains([-1.0, -1.0])
@@ -235,11 +253,12 @@ def _arm_controllers():
     eso = ExtendedStateObserver(relative_degree=2, bandwidth=20.0, dt=DT_ARM, b0=b0)
     from designer.runtime import Controller
 
-    adrc = Controller.from_dict({"dt": DT_ARM, "lmi": eso.linear_controller(k)}, kind="lmi")
+    adrc = Controller.from_design({"dt": DT_ARM, "actuator": {"u_min": -10.0, "u_max": 10.0},
+                                   "lmi": eso.linear_controller(k)}, kind="lmi")
     return {
         "rfl": rfl_controller(dt=DT_ARM, relative_degree=2, b0=b0, k=k, order=2, L=L_ARM,
                               lambdas=[5, 10, 5], lambda_form="recursive"),
-        "adrc": adrc,
+        "adrc": _ErrorFed(adrc),
         "smc_sign": ObserverController(hosm(), SMCLaw([1.0], 4.0, b0)),
         "smc_boundary": ObserverController(hosm(), SMCLaw([1.0], 4.0, b0, boundary=0.05)),
         "twisting": ObserverController(hosm(), TwistingLaw(4.0, 2.0, b0)),
