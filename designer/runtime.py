@@ -814,7 +814,9 @@ def _lmi_params(doc: dict, dt: float) -> dict:
 
 
 def _rfl_params(doc: dict, dt: float) -> dict:
-    _section(doc, "rfl")
+    if "certified" in _section(doc, "rfl"):
+        raise ConfigError(f"{_WHERE}: field 'rfl.certified' is not part of schema version "
+                          f"{SCHEMA_VERSION} (one status per controller: 'rfl.status')")
     r = _integer(_get(doc, "rfl.relative_degree"), "rfl.relative_degree", 1, MAX_OBSERVER_ORDER)
     b0 = _number(_get(doc, "rfl.b0"), "rfl.b0", nonzero=True)
     k = _vector(_get(doc, "rfl.k"), "rfl.k", max_len=MAX_OBSERVER_ORDER)

@@ -333,6 +333,7 @@ FIELD_CASES = [
     ("rfl", _set("rfl.observer.order", 0), "rfl.observer.order"),
     ("rfl", _set("rfl.observer.substeps", 10**9), "rfl.observer.substeps"),
     ("lmi", _set("lmi.certified", True), "lmi.certified"),  # one status per controller
+    ("rfl", _set("rfl.certified", "false"), "rfl.certified"),
 ]
 
 
