@@ -49,12 +49,12 @@ REFERENCE: list[tuple[str, str, Any, str, str]] = [
     ("columns.dt", "float", None, ">0", "sample time in s when the files have no time column"),
     ("units.input", "str", "", "", "unit of the actuator command (label only, e.g. V or %)"),
     ("units.output", "str", "", "", "unit of the measured output (label only, e.g. deg or degC)"),
-    ("identification.na", "int", None, "0..100", "fixed ARX output lags (give na, nb, nk or none)"),
-    ("identification.nb", "int", None, "1..100", "fixed ARX input coefficients"),
-    ("identification.nk", "int", None, "0..100", "fixed ARX delay in samples (0 = direct feedthrough)"),
-    ("identification.na_max", "int", 10, "1..50", "order-search grid bound"),
-    ("identification.nb_max", "int", 10, "1..50", "order-search grid bound"),
-    ("identification.nk_max", "int", 3, "0..50", "order-search grid bound (dead time in samples + 1)"),
+    ("identification.na", "int", None, "0..30", "fixed ARX output lags (give na, nb, nk or none)"),
+    ("identification.nb", "int", None, "1..30", "fixed ARX input coefficients"),
+    ("identification.nk", "int", None, "0..30", "fixed ARX delay in samples (0 = direct feedthrough)"),
+    ("identification.na_max", "int", 10, "1..30", "order-search grid bound"),
+    ("identification.nb_max", "int", 10, "1..30", "order-search grid bound"),
+    ("identification.nk_max", "int", 3, "0..30", "order-search grid bound (dead time in samples + 1)"),
     ("identification.criterion", "str", "bic", "bic|aic|validation", "order-selection criterion"),
     ("identification.operating_point", "str", "offset", "offset|mean|linear|none",
      "operating-point handling (offset = constant estimated jointly)"),
@@ -423,6 +423,8 @@ def load_config(path) -> DesignConfig:
         raise ConfigError(f"{label}: not valid TOML ({exc})") from None
     except RecursionError:
         raise ConfigError(f"{label}: not valid TOML (nested too deeply)") from None
+    except ValueError as exc:  # e.g. an integer with more digits than Python converts
+        raise ConfigError(f"{label}: not valid TOML ({' '.join(str(exc).split())[:120]})") from None
     return config_from_dict(doc, source=path.resolve())
 
 

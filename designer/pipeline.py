@@ -330,21 +330,55 @@ def _sampled_triples(vertices, dt, domain):
 
 
 def _deployed_section(poly, res, obs, values, domain) -> dict | None:
-    """The runtime's ``lmi.controller`` section (physical deviation units) or None."""
-    from .control.deploy import continuous_controller, discrete_controller, unnormalized
+    """The runtime's ``lmi.controller`` section in physical deviation units, or None.
+
+    The design is in normalized units (``u_n = du / input_scale``, ``y_n = dy / output_scale``);
+    the controller ``xi+ = F xi + Gu u_n + Gy y_n``, ``u_n = K xi + Kq q_n`` becomes, with
+    ``q = output_scale q_n`` the integral of ``y − r`` in output units,
+    ``Gu / input_scale``, ``Gy / output_scale``, ``input_scale K``, ``input_scale Kq / output_scale``.
+    """
+    from .control.deploy import continuous_controller, discrete_controller
 
     if res.K is None or obs.L is None:
         return None
     su, sy = _scales(values)
     dt = values["controller.dt"]
     K = np.asarray(res.K, dtype=float).reshape(1, -1)
+    integ = bool(values["lmi.integral_action"])
+    Kx, Kq = (K[:, :-1], float(K[0, -1])) if integ else (K, None)
     if domain == "continuous":
-        A, B, C, D = poly.centre()
-        sec = continuous_controller(A, B, C, D, L=obs.L, K=K, dt=dt, integrator=values["lmi.integral_action"])
+        A, B, C, D = _centre_continuous(poly)
+        sec = continuous_controller(A, B, C, D, obs.L, Kx, dt, Kq=Kq)
     else:
-        sec = discrete_controller(poly.centre_sampled(), L=obs.L, K=K, dt=dt,
-                                  integrator=values["lmi.integral_action"])
-    return unnormalized(sec, input_scale=su, output_scale=sy)
+        sec = discrete_controller(_centre_sampled(poly, dt), obs.L, Kx, Kq=Kq)
+    sec = dict(sec)
+    sec["Gu"] = (np.asarray(sec["Gu"], dtype=float) / su).tolist()
+    sec["Gy"] = (np.asarray(sec["Gy"], dtype=float) / sy).tolist()
+    sec["K"] = (np.asarray(sec["K"], dtype=float) * su).tolist()
+    if sec.get("integrator"):
+        sec["integrator"] = {**sec["integrator"], "Kq": float(sec["integrator"]["Kq"]) * su / sy}
+    return sec
+
+
+def _centre_continuous(poly):
+    """Observer model of the continuous domain: the centre of the polytope (vertex mean)."""
+    A = np.mean([v.A for v in poly.vertices], axis=0)
+    B = np.mean([v.B2 for v in poly.vertices], axis=0)
+    C = np.mean([v.measurement for v in poly.vertices], axis=0)
+    D = np.mean([v.D12 for v in poly.vertices], axis=0)
+    return A, B, C, D
+
+
+def _centre_sampled(poly, dt):
+    """Observer model of the discrete domain: the centre of the polytope as a SampledModel
+    (delay-free part ``n = poly.plant_states``, input memory the remaining states)."""
+    from identification.sampled import SampledModel
+
+    n = poly.plant_states
+    A, B, C, _ = _centre_continuous(poly)
+    Gamma = np.hstack([B[:n], A[:n, n:]])
+    J = np.hstack([np.zeros((1, 1)), C[:, n:]])
+    return SampledModel(A[:n, :n], Gamma, C[:, :n], J, dt, label="centre")
 
 
 def _loop_certificate(section, vertices, values, domain, labels):
@@ -354,7 +388,7 @@ def _loop_certificate(section, vertices, values, domain, labels):
 
     dt = values["controller.dt"]
     triples = _sampled_triples(vertices, dt, domain)
-    Ms = [closed_loop_matrix(t, section) for t in triples]
+    Ms = [closed_loop_matrix(t, section, dt) for t in triples]
     cert = certify_affine_family(Ms, labels=labels,
                                  loop="sampled output-feedback LMI loop as the runtime runs it "
                                       "(observer, integrator and input memory; no saturation)",
@@ -669,9 +703,9 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
     gains["verdict"] = {k: {"pass": v["pass"], "failures": len(v["failed"]), "worst": v["worst"]}
                         for k, v in verdicts.items()}
     gains["warnings"] = warns
-    from .runtime import gains_checksum
+    from .control.deploy import seal_gains
 
-    gains["checksum"] = {"algorithm": "sha256", "value": gains_checksum(gains)}
+    gains = seal_gains(gains)
     synthesis_doc = res.to_dict()
     synthesis_doc["observer"] = obs.to_dict()
     synthesis_doc["domain"] = {"domain": domain, "rule": domain_rule}

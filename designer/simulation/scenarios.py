@@ -196,7 +196,7 @@ def run_validation_suite(plants: PlantSet, controllers, scenarios, *, seed: int 
             d = sc.signal(dt)
             kw = {"output": "output_disturbance", "input": "input_disturbance", "reference": "reference"}
             resp = simulate_lti_batch(plants.arrays, doc, kind=kind, dt=dt, t_final=d.size * dt,
-                                      noise_std=sc.noise_std, seed=seed, allow_unverified=True,
+                                      noise_std=sc.noise_std, seed=seed,
                                       **{kw[sc.channel]: d})
             rows = _rows(sc, resp, u_min, u_max)
             for lab, row in zip(plants.labels, rows, strict=True):

@@ -71,7 +71,7 @@ def test_scenarios_and_requirements():
         ({**REC, "lmi": {"region": {"min_damping": 1.0}}}, "in [0, 1)"),  # a zero-width sector
         ({**REC, "lmi": {"region": {"alpha": "ten"}}}, "expected a number, got 'ten' (or 'auto' or 'none')"),
         ({**REC, "controller": {"dt": 1e300}}, "magnitude at most"),
-        ({**REC, "identification": {"na_max": 200}}, "1 to 50"),
+        ({**REC, "identification": {"na_max": 200}}, "1 to 30"),
         ({**REC, "validation": {"interior_points": 10**9}}, "0 to 5000"),
         ({**REC, "validation": {"seed": 10**400}}, "an integer of 401 digits"),
         ({**REC, "rfl": {"substeps": 10**9}}, "1 to 1000"),
