@@ -45,7 +45,7 @@ __all__ = [
     "MAX_NUMBER_CHARS",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -171,6 +171,16 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
+    p = sub.add_parser("sweep", help="re-solve and validate the design over a grid of config values")
+    p.add_argument("config", type=_file, metavar="CONFIG.toml", help="design configuration")
+    p.add_argument("--param", action="append", required=True, metavar="KEY=START:STOP:COUNT",
+                   help="config key and its values: START:STOP:COUNT (ends included) or v1,v2,...; "
+                        "several --param make a grid")
+    p.add_argument("--out", required=True, type=_folder, metavar="DIR")
+    p.add_argument("--no-report", action="store_true", help="skip the HTML report")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
     p = sub.add_parser("report", help="re-render DIR/report.html from the artifacts in DIR")
     p.add_argument("dir", type=_folder, metavar="DIR")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
@@ -326,40 +336,67 @@ def _cmd_design(args) -> int:
         with numeric_input("the design run", f"{label} (or its recordings)"):
             result = run_design(cfg, progress=prog)
         written = write_design(result, run, report=not args.no_report, progress=prog)
-    _print_design_summary(result)
+    from designer.summary import design_summary_lines
+
+    for line in design_summary_lines(result.gains_doc, result.validation_doc):
+        print(line)
     for p in written:
         print(f"wrote {p}")
     for w in result.warnings:  # collected by run_design, also listed in the report
         print(f"designer: warning: {w}", file=sys.stderr)
-    if not result.certified:
-        syn = result.synthesis_doc
-        hints = (syn.get("diagnostics") or {}).get("suggestions") or []
-        print(f"designer: design failed: LMI synthesis {syn['status']}, observer "
-              f"{syn['observer']['status']}" + (f"; {hints[0]}" if hints else "")
-              + f" (see {args.out / 'synthesis.json'})", file=sys.stderr)
+    if not result.ok:
+        print(f"designer: design failed: {result.failure} (see {args.out / 'validation.json'})",
+              file=sys.stderr)
         return EXIT_DESIGN_FAILED
     return EXIT_OK
 
 
-def _print_design_summary(result) -> None:
-    g = result.gains_doc
-    lmi, rfl = g["lmi"], g["rfl"]
-    labels = (("hinf", "H-inf"), ("h2", "H2"))
-    bounds = "".join(f", {label} bound {lmi['bounds'][key]:.4g}" for key, label in labels
-                     if isinstance(lmi["bounds"].get(key), float))
-    print(f"LMI: {'certified' if lmi['status'] == 'certified' else 'NOT certified'}{bounds}")
-    print(f"RFL: r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, k = "
-          + ", ".join(f"{k:.4g}" for k in rfl["k"]))
-    head = f"{'controller':<12} {'scenario':<18} {'rejection s':>12} {'err. ampl.':>11} {'TV(u)':>10}"
-    print(head + " diverged")
-    for row in result.validation_doc["summary"]:
-        rt = (row.get("rejection_time_s") or {}).get("median")
-        ea = (row.get("error_amplitude") or {}).get("median")
-        tv = (row.get("control_tv") or {}).get("median")
-        print(f"{row['controller']:<12} {row['scenario']:<18} "
-              f"{'-' if rt is None else f'{rt:.3g}':>12} {'-' if ea is None else f'{ea:.3g}':>11} "
-              f"{'-' if tv is None else f'{tv:.4g}':>10} {row['diverged_count']}/{row['runs']}")
-    print("(medians over vertices and interior points; report.html has the worst cases)")
+def _cmd_sweep(args) -> int:
+    from designer.artifacts import write_artifact, write_text_atomic
+    from designer.config import load_config
+    from designer.guards import numeric_input
+    from designer.pipeline import parse_sweep_params, progress_display, run_sweep
+    from identification.files import MAX_TEXT_BYTES
+
+    label = f"config '{Path(args.config).name}'"
+    _check_input(args.config, label, max_bytes=MAX_TEXT_BYTES)
+    with _reading(label), numeric_input("reading", label, numpy_overflow=True):
+        cfg = load_config(args.config)
+    params = parse_sweep_params(args.param)
+    run = _begin(args.out, "sweep", (16 + 2 * len(cfg.recordings)) * _MiB)
+    with run:
+        prog = progress_display(enabled=not args.quiet)
+        with numeric_input("the sweep", f"{label} (or its recordings)"):
+            doc, base = run_sweep(cfg, params, progress=prog)
+        write_artifact(run.file("sweep.json"), doc, "sweep")
+        write_artifact(run.file("models.json"), base.models_doc, "models")
+        if not args.no_report:
+            from reports.html import REPORT_NAME, build_report, load_artifacts
+
+            shown = str(Path(run.target or run.out).resolve())
+            write_text_atomic(run.file(REPORT_NAME), build_report(load_artifacts(run.path),
+                                                                  title=f"{base.name}: sweep", source=shown))
+        written = run.commit()
+    rec = doc.get("recommended")
+    for i, pt in enumerate(doc["points"]):
+        tag = " (config)" if pt.get("baseline") else (" <- recommended" if i == rec else "")
+        w = pt["worst"]
+        print(f"{i:>3} {pt['params']} {pt['status']:<11} H-inf {_fmt(pt['bounds'].get('hinf'))} "
+              f"H2 {_fmt(pt['bounds'].get('h2'))} worst settle {_fmt(w.get('settling_time_s'))} s "
+              f"TV {_fmt(w.get('control_tv'))} {'pass' if pt['ok'] else 'FAIL'}{tag}")
+    for p in written:
+        print(f"wrote {p}")
+    for w in doc.get("warnings", []):
+        print(f"designer: warning: {w}", file=sys.stderr)
+    if rec is None:
+        print("designer: design failed: no point of the sweep is certified and passes its requirements "
+              f"(see {args.out / 'sweep.json'})", file=sys.stderr)
+        return EXIT_DESIGN_FAILED
+    return EXIT_OK
+
+
+def _fmt(x) -> str:
+    return "-" if not isinstance(x, (int, float)) else f"{x:.4g}"
 
 
 def _cmd_report(args) -> int:
@@ -398,6 +435,7 @@ def _usage(msg: str) -> _UsageError:
 
 
 _COMMANDS = {"identify": _cmd_identify, "synthesize": _cmd_synthesize, "design": _cmd_design,
+             "sweep": _cmd_sweep,
              "report": _cmd_report}
 
 
