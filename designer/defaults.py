@@ -79,6 +79,8 @@ class PlantFacts:
     dead_time_s: float
     dc_gain: float
     integrator: bool
+    duration_s: float = math.inf
+    model: object = None
     u0: float | None = None
     y0: float | None = None
 
@@ -90,11 +92,25 @@ class PlantFacts:
         return np.abs(p) < 0.9 * self.nyquist
 
     @property
+    def slowest_resolved(self) -> float:
+        """Natural frequency below which a pole cannot be told from an integrator: one cycle per
+        recording length, rad/s."""
+        return 2 * math.pi / self.duration_s
+
+    @property
     def stable_modes(self) -> np.ndarray:
-        """Stable, non-integrating poles inside the recording's band."""
+        """Stable poles inside the recording's band that the recording resolves (slower ones
+        count as integrators)."""
         p = self.poles
-        keep = (p.real < 0) & (np.abs(p) > 1e-6 * max(1.0, np.max(np.abs(p), initial=1.0))) & self._in_band(p)
+        keep = (p.real < 0) & (np.abs(p) > self.slowest_resolved) & self._in_band(p)
         return p[keep]
+
+    def gain(self, w) -> np.ndarray:
+        """|G(jw)| of the continuous model (input units to output units), shape of ``w``."""
+        import control
+
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return np.abs(np.squeeze(control.frequency_response(self.model, w).complex)).reshape(w.shape)
 
     @property
     def unstable_rate(self) -> float:
@@ -145,7 +161,8 @@ def _model_facts(m) -> PlantFacts:
         noise_std=float(ns), poles=np.asarray(an.poles, dtype=complex),
         zeros=np.asarray(an.zeros, dtype=complex),
         dead_time_s=float(getattr(m, "dead_time_s", 0.0) or 0.0),
-        dc_gain=float(an.dc_gain), integrator=bool(an.integrator), u0=u0, y0=y0)
+        dc_gain=float(an.dc_gain), integrator=bool(an.integrator), duration_s=float(rec.duration_s),
+        model=m.continuous, u0=u0, y0=y0)
 
 
 def plant_facts(models) -> list[PlantFacts]:
@@ -225,15 +242,18 @@ def derive_defaults(cfg: DesignConfig, models) -> tuple[dict, Derived]:
     slow = [f.omega_slow for f in facts if f.omega_slow is not None]
     unstable = max(f.unstable_rate for f in facts)
     omega_ol = _median(slow) if slow else max(unstable, 1.0 / (50 * dt))
-    tau = max(f.dead_time_s for f in facts)
-    rhp = [f.rhp_zero for f in facts if f.rhp_zero is not None]
-    light = [mode for f in facts for mode in f.light_modes]
-
-    target = 2.0 * omega_ol
-    why = [f"2 x open-loop speed {_fmt(omega_ol)} rad/s"]
+    d.set("_omega_ol", omega_ol, "open-loop speed: median over payloads of the slowest resolved stable "
+          "mode's natural frequency (modes slower than one cycle per recording count as integrators)")
+    d_y, d_y_rule, headroom = disturbance_sizes(v, facts)
+    w_u = authority_bandwidth(facts, headroom, d_y, dt)
+    target = 0.5 * w_u
+    why = [f"half the highest frequency {_fmt(w_u)} rad/s at which the actuator headroom {_fmt(headroom)} "
+           f"still cancels an output disturbance of {_fmt(d_y)} on every payload ({d_y_rule})"]
     if unstable > 0 and target < 1.5 * unstable:
         target = 1.5 * unstable
         why.append(f"raised to 1.5 x the unstable pole {_fmt(unstable)} 1/s")
+    tau = max(f.dead_time_s for f in facts)
+    rhp = [f.rhp_zero for f in facts if f.rhp_zero is not None]
     caps = [(0.2 / dt, f"sampling (0.2/dt = {_fmt(0.2 / dt)})")]
     if tau > 0:
         caps.append((0.25 / tau, f"dead time (0.25/tau = {_fmt(0.25 / tau)})"))
@@ -243,14 +263,30 @@ def derive_defaults(cfg: DesignConfig, models) -> tuple[dict, Derived]:
         if target > cap:
             target = cap
             why.append(f"capped by {text}")
+    # lightly damped modes above the target are structural resonances: stay below them and do
+    # not force their active damping; those at or below it are the dynamics to control
+    light = [mode for f in facts for mode in f.light_modes]
+    structural = []
+    changed = True
+    while changed:
+        changed = False
+        for w, z in light:
+            if w > target and (w, z) not in structural:
+                structural.append((w, z))
+                if 0.5 * w < target:
+                    target = 0.5 * w
+                    why.append(f"capped at half the lightly damped mode at {_fmt(w)} rad/s (a structural "
+                               "resonance: the loop stays below it)")
+                    changed = True
     d.set("_omega_target", target, "target closed-loop speed: " + "; ".join(why))
     alpha, alpha_why = target, "the target closed-loop speed (" + "; ".join(why) + ")"
-    light_decay = min((z * w for w, z in light), default=None)
+    light_decay = min((z * w for w, z in structural), default=None)
     if light_decay is not None and 0.8 * light_decay < alpha:
         alpha = 0.8 * light_decay
-        alpha_why = (f"0.8 x the decay rate {_fmt(light_decay)} 1/s of the slowest lightly damped mode "
-                     f"(below the target speed {_fmt(target)}: the region does not force active damping; "
+        alpha_why = (f"0.8 x the decay rate {_fmt(light_decay)} 1/s of the slowest structural resonance "
+                     f"(below the target speed {_fmt(target)}: the region does not force its active damping; "
                      "the H2/Hinf objective sets the actual speed)")
+    light = structural
     zmin = min((z for _, z in light), default=None)
     zeta = 0.5 if zmin is None else min(0.5, 0.8 * zmin)
     omega_max = max(float(np.max(np.abs(f.stable_modes), initial=0.0)) for f in facts)
@@ -261,8 +297,8 @@ def derive_defaults(cfg: DesignConfig, models) -> tuple[dict, Derived]:
         radius_why += f", capped at 0.8 pi/dt = {_fmt(radius)}"
     put("lmi.region.alpha", alpha, alpha_why)
     put("lmi.region.min_damping", zeta, "0.5" if zmin is None else
-        f"min(0.5, 0.8 x smallest open-loop damping {_fmt(zmin)}) (lightly damped modes keep most of "
-        "their own damping)")
+        f"min(0.5, 0.8 x the damping {_fmt(zmin)} of the least damped structural resonance) (it keeps "
+        "most of its own damping)")
     put("lmi.region.disk_radius", radius, radius_why)
     z_ctrl = v["lmi.region.min_damping"] if v["lmi.region.min_damping"] not in (None, "none") else zeta
     r_ctrl = v["lmi.region.disk_radius"] if v["lmi.region.disk_radius"] not in (None, "none") else radius
@@ -278,9 +314,35 @@ def derive_defaults(cfg: DesignConfig, models) -> tuple[dict, Derived]:
     put("rfl.poles", [-target, -1.25 * target, -1.5 * target], "-(target closed-loop speed) x [1, 1.25, 1.5]")
     put("rfl.band", [omega_ol / 10.0, min(10.0 * target, 0.5 * math.pi / dt)],
         "[open-loop speed / 10, min(10 x target speed, 0.5 pi/dt)]")
-    d.set("_omega_ol", omega_ol, "open-loop speed: median over payloads of the slowest stable mode's "
-          "natural frequency")
     return v, d
+
+
+def disturbance_sizes(values: dict, facts: list[PlantFacts]) -> tuple[float, str, float]:
+    """``(output disturbance amplitude, rule, actuator headroom)`` for the derived scenarios and
+    the authority bandwidth: 20 % of the headroom around u0 times the smallest DC gain, at most
+    20 % of the recorded output span (20 % of the span for integrating plants)."""
+    u0, lo, hi = values["operating_point.u0"], values["controller.u_min"], values["controller.u_max"]
+    headroom = max(min(hi - u0, u0 - lo), 1e-12 * max(1.0, hi - lo))
+    span = max(max(f.y_max for f in facts) - min(f.y_min for f in facts), 1e-300)
+    gains = [abs(f.dc_gain) for f in facts if np.isfinite(f.dc_gain) and not f.integrator]
+    if any(f.integrator or not np.isfinite(f.dc_gain) for f in facts) or not gains:
+        return 0.2 * span, "20 % of the recorded output span (integrating plant)", headroom
+    g = min(gains)
+    amp = min(0.2 * headroom * g, 0.2 * span)
+    return amp, (f"min(20 % of the actuator headroom {headroom:.4g} x smallest DC gain {g:.4g}, 20 % of the "
+                 f"recorded output span {span:.4g})"), headroom
+
+
+def authority_bandwidth(facts: list[PlantFacts], headroom: float, d_y: float, dt: float) -> float:
+    """Highest frequency (rad/s) up to which ``|G(jw)| headroom >= d_y`` on every payload: the
+    actuator can still cancel a sinusoidal output disturbance of amplitude ``d_y``
+    (Skogestad & Postlethwaite, *Multivariable Feedback Control*, sec. 5.11)."""
+    w = np.logspace(math.log10(1e-6 / dt), math.log10(math.pi / dt), 600)
+    ok = np.all([f.gain(w) * headroom >= d_y for f in facts], axis=0)
+    if not ok[0]:
+        return float(w[0])
+    bad = np.flatnonzero(~ok)
+    return float(w[bad[0] - 1]) if bad.size else float(w[-1])
 
 
 def derive_lipschitz(b0: float, u_half: float, alpha: float) -> tuple[float, str]:
@@ -313,19 +375,8 @@ def derive_scenarios(values: dict, facts: list[PlantFacts], *, sigma_cl: float, 
         scenario name -> rule text.
     """
     dt = values["controller.dt"]
-    u0, lo, hi = values["operating_point.u0"], values["controller.u_min"], values["controller.u_max"]
-    headroom = max(min(hi - u0, u0 - lo), 1e-12 * max(1.0, hi - lo))
-    span = max(max(f.y_max for f in facts) - min(f.y_min for f in facts), 1e-300)
-    gains = [abs(f.dc_gain) for f in facts if np.isfinite(f.dc_gain) and not f.integrator]
-    integrating = any(f.integrator or not np.isfinite(f.dc_gain) for f in facts) or not gains
+    y_amp, y_rule, headroom = disturbance_sizes(values, facts)
     load = 0.2 * headroom
-    if integrating:
-        y_amp, y_rule = 0.2 * span, "20 % of the recorded output span (integrating plant)"
-    else:
-        g = min(gains)
-        y_amp = min(0.2 * headroom * g, 0.2 * span)
-        y_rule = (f"min(20 % of the actuator headroom {headroom:.4g} x smallest DC gain {g:.4g}, 20 % of "
-                  f"the recorded output span {span:.4g})")
     sigma = max(sigma_cl, 1e-12)
     onset = max(10 * dt, 2.0 / sigma)
     dur = onset + 12.0 / sigma
