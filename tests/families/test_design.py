@@ -1,0 +1,78 @@
+"""The whole chain on plant families of other time scales, from recordings alone.
+
+For each family (``data/families/<name>``: fast resonant servo, slow thermal process with dead
+time and an asymmetric 0-100 % actuator, lightly damped four-payload arm, open-loop unstable
+plant recorded in closed loop) ``designer design`` runs on the family's config — which holds only
+the recordings, the controller sample time, the actuator limits and the units — and the written
+``gains.json`` is replayed through the deployable runtime against the **true** plant of every
+payload (``tests/families/truth.py``: exact ZOH of the true transfer function with its dead time,
+independent of the package): a load (input) step and an output step are rejected without
+offset, the commands stay inside the actuator range, and the controller is certified.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from designer.config import load_config
+from designer.pipeline import run_design
+from designer.runtime import Controller
+from tests.families.truth import FAMILIES, TruePlant, load_family
+
+#: Fewer interior points than the default (100) keep the test quick; the verdict still covers
+#: every vertex.
+INTERIOR = 20
+
+
+@pytest.fixture(scope="module", params=["servo", "thermal", "arm", "unstable"])
+def family(request):
+    name = request.param
+    cfg = load_config(FAMILIES / name / "config.toml")
+    cfg = replace(cfg, values={**cfg.values, "validation.interior_points": INTERIOR})
+    return name, run_design(cfg)
+
+
+def _replay(ctrl: Controller, payload, *, load: float = 0.0, out: float = 0.0, n_quiet: int, n: int):
+    plant = TruePlant(payload, dt=ctrl.dt)
+    ctrl.reset()
+    ys, us = [], []
+    for k in range(n):
+        y = plant.output() + (out if k >= n_quiet else 0.0)
+        u = ctrl.step(y)
+        plant.step(u, d=load if k >= n_quiet else 0.0)
+        ys.append(y)
+        us.append(u)
+    return np.array(ys), np.array(us)
+
+
+def test_design_is_certified_and_passes_its_requirements(family):
+    name, res = family
+    lmi = res.gains_doc["lmi"]
+    assert lmi["status"] == "certified", (name, res.failure)
+    assert res.gains_doc["certificate"]["lmi"]["proved"], name
+    assert res.validation_doc["verdict"]["lmi"]["pass"], (name, res.validation_doc["verdict"]["lmi"]["failed"][:3])
+    assert res.ok, (name, res.failure)
+
+
+def test_replay_against_the_true_plant_rejects_steps_without_offset(family):
+    name, res = family
+    ctrl = Controller.from_dict(res.gains_doc, kind="lmi")  # refuses anything not certified + passing
+    truth = load_family(name)
+    scen = {s["name"]: s for s in res.validation_doc["scenarios"]}
+    dt = ctrl.dt
+    onset = scen["load_step"]["onset_s"]
+    dur = scen["load_step"]["duration_s"]
+    n_quiet, n = int(round(onset / dt)), int(round(dur / dt))
+    for pname, payload in truth.items():
+        for kind, amp in (("load", scen["load_step"]["amplitude"]), ("out", scen["output_step"]["amplitude"])):
+            y, u = _replay(ctrl, payload, n_quiet=n_quiet, n=n, **{kind: amp})
+            e = y - ctrl.y0
+            peak = np.max(np.abs(e[n_quiet:]))
+            tail = e[-max(5, n // 10):]
+            # offset-free: the final error is a small fraction of the peak excursion (the true
+            # plant is not any of the identified models, so "small" is 5 % rather than 2 %)
+            assert abs(np.mean(tail)) <= 0.05 * peak + 1e-9, (name, pname, kind, np.mean(tail), peak)
+            assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
