@@ -432,3 +432,20 @@ def test_reference_pid_rejects_an_input_step_on_every_payload(family):
         assert np.max(np.abs(tail)) < 0.02 * peak, f"{name}: offset or instability"
         assert peak_range[0] <= peak <= peak_range[1], f"{name}: peak {peak:.4g}"
         assert settle_range[0] <= settle <= settle_range[1], f"{name}: settling {settle:.4g} s"
+
+
+@pytest.mark.parametrize("name", list(load_family("unstable")))
+def test_closed_loop_chirp_lets_a_feedthrough_model_fit_the_inverse_controller(name):
+    # Evidence for data/families/unstable/README.md. The recording's PD reads y[k] and sets u[k]
+    # at once: u[k] = u0 + C_num[0] (y0 - y[k]) + (past terms) + x[k]. When the excitation x is
+    # predictable from its own past (the slow chirp of the validation recording), a high-order
+    # ARX model allowed a feedthrough term (nk = 0) explains y[k] through the controller, not the
+    # plant: least squares returns b0 = -1 / C_num[0]. On the PRBS estimation recording it does
+    # not (b0 ~ 0, as the plant has no feedthrough at this timing).
+    c0 = load_family("unstable")[name].raw["recording_loop"]["C_num"][0]
+    _, _, u, y = _recording("unstable", name, "validation")
+    _, b, _ = _arx_ls(u, y, 10, 10, 0, 25)
+    assert b[0] == pytest.approx(-1.0 / c0, rel=0.02)
+    _, _, u, y = _recording("unstable", name, "estimation")
+    _, b, _ = _arx_ls(u, y, 10, 10, 0, 25)
+    assert abs(b[0]) < 0.01 / c0

@@ -14,8 +14,10 @@ An unstable plant cannot be recorded in open loop: the pendulum falls within a s
 engineer balances it with a simple PD controller (filtered derivative, Tustin at 100 Hz; the
 same controller for all rods, documented in truth.json under ``recording_loop``) and adds the
 excitation to the controller's output. The recording holds what the plant saw and gave: the
-applied input u and the measured angle y. Estimation excitation: a chirp 0.1 -> 5 Hz, ±1 V,
-40 s; validation: a 7-bit PRBS of ±0.8 V, 0.2 s per symbol, 20 s.
+applied input u and the measured angle y. Estimation excitation: a 9-bit PRBS of ±0.8 V,
+0.05 s per symbol, 40 s; validation: a chirp 0.1 -> 5 Hz, ±1 V, 20 s. (A slow chirp is a poor
+closed-loop estimation signal: it is predictable from its own past, so a high-order ARX model
+with a feedthrough term can fit the controller's inverse instead of the plant; see README.md.)
 
 Noise: equation error (the ARX model is exact: A(q)(y - y0) = B(q)(u - u0) + e, e = 2e-5 rad;
 floor vibration and air currents through the plant's own dynamics) and an encoder resolution of
@@ -51,11 +53,11 @@ PAYLOADS = {
 }
 NOISE = {"equation_error_std": 2.0e-5, "sensor_std": 0.0, "quantum": 1.0e-5}
 KP, KD, TF = 12.0, 1.5, 0.02  # V/rad, V s/rad, s
-ESTIMATION = {"kind": "chirp", "formula": "amplitude*sin(2*pi*(f0*t + (f1 - f0)*t^2/(2*duration)))",
-              "f0_hz": 0.1, "f1_hz": 5.0, "duration_s": 40.0, "amplitude": 1.0}
-VALIDATION = {"kind": "prbs", "formula": "amplitude * (2*bit - 1), maximum-length LFSR, each bit held",
-              "bits": 7, "taps": list(c.LFSR_TAPS[7]), "initial_state": 0b1100101, "hold_samples": 20,
-              "duration_s": 20.0, "amplitude": 0.8}
+ESTIMATION = {"kind": "prbs", "formula": "amplitude * (2*bit - 1), maximum-length LFSR, each bit held",
+              "bits": 9, "taps": list(c.LFSR_TAPS[9]), "initial_state": 0b101100111, "hold_samples": 5,
+              "duration_s": 40.0, "amplitude": 0.8}
+VALIDATION = {"kind": "chirp", "formula": "amplitude*sin(2*pi*(f0*t + (f1 - f0)*t^2/(2*duration)))",
+              "f0_hz": 0.1, "f1_hz": 5.0, "duration_s": 20.0, "amplitude": 1.0}
 
 
 def transfer_function(p):
