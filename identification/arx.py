@@ -1,4 +1,4 @@
-"""ARX least squares from lagged products computed once.
+"""ARX least squares at full accuracy (QR), and the one-pass Gram matrix for order scoring.
 
 Model (MATLAB's convention, DESIGN.md)::
 
@@ -8,31 +8,78 @@ Model (MATLAB's convention, DESIGN.md)::
 ``c`` is an optional constant (the operating-point offset estimated jointly). ``nk = 0`` is
 direct feedthrough.
 
-Speed: the normal equations of *every* structure up to given maximum lags are sub-blocks of
-one Gram matrix of lagged products. :class:`LaggedProducts` builds that matrix from
-O(#lags) dot products over the data plus O(1) edge corrections per entry (the recursion
-``G(i+1, j+1) = G(i, j) + x(k0−1−i) z(k0−1−j) − x(N−1−i) z(N−1−j)``), so a fit costs one pass
-over the data and an order search costs the same pass plus tiny dense solves.
+Accuracy
+--------
+:func:`fit_arx` solves the regression ``min ‖Φ θ − y‖`` by Householder QR of ``[Φ, y]``
+(LAPACK ``dgeqrf``) computed over blocks of rows and re-triangularized after each block (the
+"tall-skinny" QR: the triangular factor of a stacked matrix is the triangular factor of the
+stacked triangular factors, Golub & Van Loan, *Matrix Computations*, 4th ed., sec. 5.2). It is
+backward stable like a dense ``numpy.linalg.lstsq``, so both agree to the conditioning of the
+problem (about 1e-12 relative on well-posed data), at any order, while the memory stays one
+block of rows (:data:`CHUNK_ROWS` × p), not the N × p regressor. Solving the normal equations
+instead loses ``cond(Φ)²`` (1e-6 relative at cond Φ = 1e5, tests/identification/test_arx.py).
+
+Whether the estimate is determined
+----------------------------------
+With ``Φ_s = Φ D⁻¹`` (unit-norm columns, ``D`` the column norms) and its singular values
+``s_1 ≥ … ≥ s_p`` (from the p × p triangular factor):
+
+* *singular*: ``s_p ≤ s_1 · max(N, p) · eps`` (numpy's ``matrix_rank`` tolerance): the
+  regressors are linearly dependent up to rounding, least squares has no unique solution and
+  :class:`~identification.errors.IdentificationError` is raised, naming the regressors of the
+  null direction (an input that is not persistently exciting of order nb when the input lags
+  alone are dependent).
+* *determination ratio* ``ρ = (σ / s_p) / ‖D θ‖``: the standard error of the scaled estimate
+  ``D θ`` along its least-determined direction (σ the residual standard deviation) relative to
+  the size of the scaled estimate. ``ρ ≥ 1`` (:data:`DETERMINATION_LIMIT`) means the data
+  leave a parameter combination as uncertain as the whole parameter vector: the estimate is
+  well posed numerically but *not determined by the data* (the input does not excite those
+  lags against the noise). The fit is returned with ``determination = ρ`` (the caller warns),
+  and the order search never selects such a structure.
+
+Speed of the order search
+-------------------------
+The normal equations of *every* structure up to given maximum lags are sub-blocks of one Gram
+matrix of lagged products. :class:`LaggedProducts` builds that matrix from O(#lags) dot
+products over the data plus O(1) edge corrections per entry (the recursion
+``G(i+1, j+1) = G(i, j) + x(k0−1−i) z(k0−1−j) − x(N−1−i) z(N−1−j)``), so scoring a grid
+costs one pass over the data and tiny dense solves. The scores are checked against exact QR
+losses (:class:`QRProducts`) by :mod:`identification.order` before they are trusted.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
-from .errors import IdentificationError
+from .errors import DimensionError, IdentificationError
 
-__all__ = ["ArxModel", "LaggedProducts", "fit_arx", "fit_arx_iv", "ESTIMATORS", "PE_TOL"]
+__all__ = ["ArxModel", "LaggedProducts", "QRProducts", "fit_arx", "fit_arx_iv", "qr_factor",
+           "ESTIMATORS", "DETERMINATION_LIMIT", "CHUNK_ROWS", "GRAM_RTOL"]
 
 #: ARX estimators: least squares, and instrumental variables (consistent under output noise).
 ESTIMATORS = ("ls", "iv")
 
-#: Relative eigenvalue of the (scaled) input-lag Gram block below which the input is
-#: declared not persistently exciting for the requested number of input lags.
-PE_TOL = 1e-9
-#: Condition number of the scaled normal matrix above which the solve falls back to QR.
-COND_FALLBACK = 1e10
+#: Determination ratio ρ (module docstring) at or above which an estimate is "not determined".
+DETERMINATION_LIMIT = 1.0
+#: Rows per block of the blocked QR (a block is CHUNK_ROWS × p floats: 64 KiB per column).
+CHUNK_ROWS = 8192
+#: Smallest relative eigenvalue of a scaled Gram block for which the Gram (normal-equation)
+#: loss is used for scoring; below it the structure is scored by QR (the Gram has lost the
+#: information: eigenvalues below ~eps·λ_max are rounding noise).
+GRAM_RTOL = 1e-11
+
+
+class Solution(NamedTuple):
+    """Least-squares solution of one structure on a window (parameters ``[a, b, c?]``)."""
+
+    theta: np.ndarray
+    loss: float
+    determination: float
+    cond: float
+    singular_values: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -49,18 +96,22 @@ class ArxModel:
     dt : float
         Sample time in seconds.
     offset : float
-        Constant term c (0 when not estimated).
+        Constant term c (0 when not estimated), output units.
     a_std, b_std : ndarray
         Standard errors of the coefficients.
     offset_std : float
     covariance : ndarray, shape (p, p)
         Parameter covariance in the order ``[a, b, offset?]``.
     noise_variance : float
-        Residual variance estimate V / (N_eff − p).
+        Residual variance estimate V / (N_eff − p), output units squared.
     n_samples : int
         Number of equations (N_eff) used in the fit.
     loss : float
         Residual sum of squares V.
+    determination : float
+        Determination ratio ρ (module docstring); ``ρ < 1`` means determined by the data.
+    cond : float
+        Condition number of the column-scaled regressor ``Φ D⁻¹``.
     """
 
     a: np.ndarray
@@ -79,10 +130,17 @@ class ArxModel:
     loss: float = 0.0
     estimate_offset: bool = False
     estimator: str = "ls"
+    determination: float = 0.0
+    cond: float = 1.0
 
     @property
     def n_params(self) -> int:
         return self.na + self.nb + int(self.estimate_offset)
+
+    @property
+    def determined(self) -> bool:
+        """True when the data determine the estimate (ρ below :data:`DETERMINATION_LIMIT`)."""
+        return bool(self.determination < DETERMINATION_LIMIT)
 
     @property
     def A_poly(self) -> np.ndarray:
@@ -93,6 +151,11 @@ class ArxModel:
     def B_poly(self) -> np.ndarray:
         """Coefficients of ``q^{-nk} B(q)`` in powers of q⁻¹: ``[0]*nk + [b1 … b_nb]``."""
         return np.concatenate([np.zeros(self.nk), self.b])
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Parameter vector ``[a, b, offset?]`` (the order of :attr:`covariance`)."""
+        return np.concatenate([self.a, self.b, [self.offset] if self.estimate_offset else []])
 
     def to_dict(self) -> dict:
         return {
@@ -109,7 +172,149 @@ class ArxModel:
             "estimator": self.estimator,
             "noise_variance": self.noise_variance,
             "n_samples": self.n_samples,
+            "determination": self.determination,
+            "cond": self.cond,
+            "solver": "householder_qr",
         }
+
+
+# ---------------------------------------------------------------------------------------
+# regressor columns
+# ---------------------------------------------------------------------------------------
+# A column is ("y", i): −y(k−i) (i >= 1), ("u", j): u(k−j), ("1", 0): constant. The target
+# y(k) is appended as the last column of every factorization.
+
+def structure_columns(na: int, nb: int, nk: int, offset: bool) -> list[tuple[str, int]]:
+    """Columns of structure (na, nb, nk) in parameter order ``[a, b, c?]``."""
+    cols = [("y", i) for i in range(1, na + 1)] + [("u", nk + j) for j in range(nb)]
+    if offset:
+        cols.append(("1", 0))
+    return cols
+
+
+def column_name(col: tuple[str, int], names: tuple[str, str] = ("u", "y")) -> str:
+    """``"y(k-2)"``, ``"u(k)"`` or ``"constant"`` for a column (names are the signal names)."""
+    sig, lag = col
+    if sig == "1":
+        return "constant"
+    base = names[0] if sig == "u" else names[1]
+    return f"{base}(k)" if lag == 0 else f"{base}(k-{lag})"
+
+
+def _fill(out: np.ndarray, u, y, cols, start: int, stop: int) -> None:
+    """Rows ``start..stop-1`` of ``[Φ(cols), y(k)]`` into ``out`` (shape (stop-start, P+1))."""
+    for j, (sig, lag) in enumerate(cols):
+        if sig == "1":
+            out[:, j] = 1.0
+        elif sig == "y":
+            np.negative(y[start - lag : stop - lag], out=out[:, j])
+        else:
+            out[:, j] = u[start - lag : stop - lag]
+    out[:, len(cols)] = y[start:stop]
+
+
+def qr_factor(u, y, cols, *, k0: int, chunk: int = CHUNK_ROWS) -> np.ndarray:
+    """Triangular factor of ``[Φ, y]`` over the equations ``k = k0 … N−1``, one block at a time.
+
+    Parameters
+    ----------
+    u, y : ndarray, shape (N,)
+    cols : list of (str, int)
+        Regressor columns (see :func:`structure_columns`); lags must be ``<= k0``.
+    k0 : int
+        First equation.
+    chunk : int
+        Rows per block.
+
+    Returns
+    -------
+    ndarray, shape (P + 1, P + 1)
+        Upper triangular ``R`` with ``RᵀR = [Φ, y]ᵀ[Φ, y]``; the loss of the full structure is
+        ``R[P, P]²``.
+    """
+    from scipy.linalg.lapack import dgeqrf
+
+    P1 = len(cols) + 1
+    N = y.size
+    buf = np.empty((chunk + P1, P1), order="F")
+    R = np.zeros((P1, P1))
+    have = 0  # rows of R carried into the next block (0 before the first block)
+    for start in range(k0, N, chunk):
+        stop = min(start + chunk, N)
+        m = stop - start
+        buf[:have] = R[:have]
+        _fill(buf[have : have + m], u, y, cols, start, stop)
+        rows = have + m
+        qr, _tau, _work, info = dgeqrf(buf if rows == buf.shape[0] else buf[:rows], overwrite_a=True)
+        if info != 0:  # pragma: no cover - LAPACK argument error
+            raise IdentificationError(f"QR factorization failed (LAPACK info {info})")
+        k = min(rows, P1)
+        R = np.zeros((P1, P1))
+        R[:k] = np.triu(qr[:k])
+        have = P1
+    return R
+
+
+def _solve_factor(R: np.ndarray, n_eq: int) -> tuple[Solution, np.ndarray]:
+    """Solution from the triangular factor of ``[Φ, y]`` (``P = R.shape[0] − 1`` parameters).
+
+    Returns the solution (theta in the column order of R) and the scaled right singular
+    vectors (rows), for diagnostics. Raises nothing: the caller judges singularity.
+    """
+    from scipy.linalg import solve_triangular
+
+    p = R.shape[0] - 1
+    Rp = R[:p, :p]
+    d = np.linalg.norm(Rp, axis=0)
+    if p == 0:
+        return Solution(np.zeros(0), float(R[0, 0] ** 2), 0.0, 1.0, np.zeros(0)), np.zeros((0, 0))
+    safe = np.where(d > 0, d, 1.0)
+    _, s, vt = np.linalg.svd(Rp / safe)
+    if np.any(d == 0) or not s[-1] > s[0] * max(n_eq, p) * np.finfo(float).eps:
+        return Solution(np.full(p, np.nan), np.nan, np.inf, np.inf, s), vt
+    theta = solve_triangular(Rp, R[:p, p], check_finite=False)
+    loss = float(R[p, p] ** 2)
+    sigma = np.sqrt(loss / max(n_eq - p, 1))
+    scale = np.linalg.norm(d * theta)
+    rho = 0.0 if sigma == 0 else (float(sigma / (s[-1] * scale)) if scale > 0 else np.inf)
+    return Solution(theta, loss, rho, float(s[0] / s[-1]), s), vt
+
+
+class QRProducts:
+    """Exact (QR) least squares of any subset of a set of lagged columns on one window.
+
+    The triangular factor ``R`` of ``[Φ_all, y]`` is computed once (:func:`qr_factor`); the
+    least-squares problem of a column subset ``S`` has the same solution and loss as the small
+    problem ``min ‖R[:, S] θ − R[:, y]‖`` (``Q`` is orthogonal), solved by a second small QR.
+
+    Parameters
+    ----------
+    u, y : ndarray, shape (N,)
+    cols : list of (str, int)
+        All columns any subset will use.
+    k0 : int
+        First equation of the common window.
+    """
+
+    def __init__(self, u, y, cols, *, k0: int):
+        self.cols = list(cols)
+        self.k0 = int(k0)
+        self.n_eq = y.size - self.k0
+        self._index = {c: i for i, c in enumerate(self.cols)}
+        self.R = qr_factor(u, y, self.cols, k0=self.k0)
+        if not np.all(np.isfinite(self.R)):
+            raise IdentificationError("the regression overflowed (non-finite QR factor): the data "
+                                      "are too large in magnitude; rescale them")
+
+    def solve(self, na: int, nb: int, nk: int, *, offset: bool) -> Solution:
+        """Exact solution of structure (na, nb, nk) on this window (θ = ``[a, b, c?]``)."""
+        sub = [self._index[c] for c in structure_columns(na, nb, nk, offset)]
+        M = self.R[:, sub + [len(self.cols)]]
+        r = np.linalg.qr(M, mode="r")
+        k = r.shape[0]
+        Rs = np.zeros((len(sub) + 1, len(sub) + 1))
+        Rs[:k] = r
+        return _solve_factor(Rs, self.n_eq)[0]
 
 
 class LaggedProducts:
@@ -125,13 +330,16 @@ class LaggedProducts:
         Largest output lag (na_max).
     max_ulag : int
         Largest input lag (nk_max + nb_max − 1).
+    label : str
+        How the data are named in messages.
     """
 
-    def __init__(self, u, y, *, max_ylag: int, max_ulag: int):
+    def __init__(self, u, y, *, max_ylag: int, max_ulag: int, label: str = "data"):
         u = np.ascontiguousarray(u, dtype=float)
         y = np.ascontiguousarray(y, dtype=float)
         if u.shape != y.shape or u.ndim != 1:
-            raise IdentificationError(f"u and y must be 1-D of equal length, got {u.shape}, {y.shape}")
+            raise DimensionError(f"{label}: input and output must be 1-D arrays of equal length, got "
+                                 f"shapes {u.shape} and {y.shape}")
         self.N = y.size
         self.max_ylag = int(max_ylag)
         self.max_ulag = int(max_ulag)
@@ -139,11 +347,16 @@ class LaggedProducts:
         self.n_eq = self.N - self.k0
         if self.n_eq <= 0:
             raise IdentificationError(
-                f"only {self.N} samples: too few for lags up to {self.k0}"
+                f"{label}: only {self.N} samples, too few for lags up to {self.k0}"
             )
         self._signals = [y, u]
         self._lags = [self.max_ylag, self.max_ulag]
-        self.G = self._build()
+        with np.errstate(over="raise", invalid="raise"):
+            try:
+                self.G = self._build()
+            except FloatingPointError:
+                raise IdentificationError(f"{label}: lagged products overflow: the data are too large "
+                                          "in magnitude; rescale them") from None
 
     def index(self, signal: str, lag: int) -> int:
         """Column of ``signal(k − lag)``; ``signal`` is ``"y"``, ``"u"`` or ``"1"``."""
@@ -171,30 +384,34 @@ class LaggedProducts:
                 zs = z[k0:N]
                 for i in range(1, La + 1):
                     block[i, 0] = x[k0 - i : N - i] @ zs
-                # diagonal recursion for the rest
-                for i in range(La):
-                    for j in range(Lb):
-                        block[i + 1, j + 1] = (
-                            block[i, j]
-                            + x[k0 - 1 - i] * z[k0 - 1 - j]
-                            - x[N - 1 - i] * z[N - 1 - j]
-                        )
+                # diagonal recursion for the rest, one diagonal at a time (vectorized)
+                for off in range(-(La - 1), Lb):
+                    i0, j0 = (0, off) if off >= 0 else (-off, 0)
+                    n = min(La - i0, Lb - j0)
+                    if n <= 0:
+                        continue
+                    ii = np.arange(i0, i0 + n)
+                    jj = np.arange(j0, j0 + n)
+                    inc = x[k0 - 1 - ii] * z[k0 - 1 - jj] - x[N - 1 - ii] * z[N - 1 - jj]
+                    block[ii + 1, jj + 1] = block[i0, j0] + np.cumsum(inc)
                 ia, ib = offsets[a], offsets[b]
                 G[ia : ia + La + 1, ib : ib + Lb + 1] = block
                 G[ib : ib + Lb + 1, ia : ia + La + 1] = block.T
-        # constant column: window sums by prefix sums
+        # constant column: window sums by prefix sums of the edges
         last = p - 1
         for a in range(2):
             x = sigs[a]
-            cs = np.concatenate([[0.0], np.cumsum(x)])
-            for i in range(lags[a] + 1):
-                s = cs[N - i] - cs[k0 - i]
+            s = float(np.sum(x[k0:N]))
+            L = lags[a]
+            G[offsets[a], last] = G[last, offsets[a]] = s
+            for i in range(1, L + 1):
+                s += x[k0 - i] - x[N - i]
                 G[offsets[a] + i, last] = G[last, offsets[a] + i] = s
         G[last, last] = float(self.n_eq)
         return G
 
     def columns(self, na: int, nb: int, nk: int, offset: bool) -> np.ndarray:
-        """Regressor column indices of structure (na, nb, nk) in parameter order."""
+        """Gram indices of structure (na, nb, nk) in parameter order."""
         if na > self.max_ylag or nk + nb - 1 > self.max_ulag:
             raise IdentificationError(
                 f"structure na={na}, nb={nb}, nk={nk} exceeds the built lags "
@@ -206,79 +423,63 @@ class LaggedProducts:
             cols.append(self.index("1", 0))
         return np.asarray(cols, dtype=int)
 
-    def solve(self, na: int, nb: int, nk: int, *, offset: bool):
-        """Least-squares parameters, loss V, the scaled normal matrix's condition number."""
+    def solve(self, na: int, nb: int, nk: int, *, offset: bool) -> Solution | None:
+        """Normal-equation solution (θ = ``[a, b, c?]``), or None when the Gram block is too
+        ill-conditioned to be trusted (relative eigenvalue below :data:`GRAM_RTOL`)."""
         cols = self.columns(na, nb, nk, offset)
         R = self.G[np.ix_(cols, cols)]
-        g = self.G[cols, self.index("y", 0)]
+        g = self.G[cols, 0]
         yy = self.G[0, 0]
         d = np.sqrt(np.diag(R))
         if np.any(d == 0):
-            raise IdentificationError("a regressor column is identically zero")
+            return None
         Rs = R / np.outer(d, d)
         gs = g / d
+        ev = np.linalg.eigvalsh(Rs)
+        if not ev[0] > GRAM_RTOL * ev[-1]:
+            return None
         try:
-            c, low = _cho_factor(Rs)
-            ths = _cho_solve((c, low), gs)
-            cond = _cond_from_cholesky(c)
+            from scipy.linalg import cho_factor, cho_solve
+
+            ths = cho_solve(cho_factor(Rs, lower=False, check_finite=False), gs, check_finite=False)
         except np.linalg.LinAlgError:
-            cond = np.inf
-            ths = None
-        if ths is None or cond > COND_FALLBACK:
-            return None, np.nan, cond, R
+            return None
         theta = ths / d
-        loss = float(yy - 2 * theta @ g + theta @ R @ theta)
-        return theta, max(loss, 0.0), cond, R
-
-    def input_excitation(self, n_lags: int) -> float:
-        """Smallest / largest eigenvalue of the scaled Gram block of ``n_lags`` input lags."""
-        idx = [self.index("u", j) for j in range(n_lags)]
-        U = self.G[np.ix_(idx, idx)]
-        # remove the mean contribution so that an offset is not taken as excitation
-        s = self.G[idx, self.index("1", 0)]
-        U = U - np.outer(s, s) / self.n_eq
-        ev = np.linalg.eigvalsh(U)
-        return float(ev[0] / ev[-1]) if ev[-1] > 0 else 0.0
+        loss = max(float(yy - 2 * theta @ g + theta @ R @ theta), 0.0)
+        p = cols.size
+        sigma = np.sqrt(loss / max(self.n_eq - p, 1))
+        scale = np.linalg.norm(d * theta)
+        s = np.sqrt(ev[::-1])
+        rho = 0.0 if sigma == 0 else (float(sigma / (s[-1] * scale)) if scale > 0 else np.inf)
+        theta = theta.copy()
+        theta[:na] *= -1.0  # the Gram holds +y(k−i) columns: θ_y = −a
+        return Solution(theta, loss, rho, float(s[0] / s[-1]), s)
 
 
-def _cho_factor(R):
-    from scipy.linalg import cho_factor
-
-    return cho_factor(R, lower=False, check_finite=False)
-
-
-def _cho_solve(cf, b):
-    from scipy.linalg import cho_solve
-
-    return cho_solve(cf, b, check_finite=False)
-
-
-def _cond_from_cholesky(c) -> float:
-    diag = np.abs(np.diag(c))
-    return float((diag.max() / diag.min()) ** 2) if diag.min() > 0 else np.inf
-
-
-def _regressor(u, y, na, nb, nk, k0, offset):
-    N = y.size
-    cols = [-y[k0 - i : N - i] for i in range(1, na + 1)]
-    cols += [u[k0 - nk - j : N - nk - j] for j in range(nb)]
-    if offset:
-        cols.append(np.ones(N - k0))
-    return np.column_stack(cols), y[k0:]
-
-
-def _check_orders(na, nb, nk):
+def _check_orders(na, nb, nk, label):
     for name, v, lo in (("na", na, 0), ("nb", nb, 1), ("nk", nk, 0)):
-        if int(v) != v or v < lo:
-            raise IdentificationError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer, float)) or int(v) != v or v < lo:
+            raise IdentificationError(f"{label}: {name} must be an integer >= {lo}, got {v!r}")
 
 
-def _assemble(theta, cov, na, nb, nk, dt, offset, n_eq, loss, sigma2):
+def _as_signals(u, y, label, names):
+    u = np.ascontiguousarray(u, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    if u.ndim != 1 or y.ndim != 1 or u.size != y.size:
+        raise DimensionError(
+            f"{label}: input {names[0]!r} and output {names[1]!r} must be 1-D arrays of equal length, "
+            f"got shapes {u.shape} and {y.shape}")
+    for nm, v in ((names[0], u), (names[1], y)):
+        if not np.all(np.isfinite(v)):
+            raise IdentificationError(f"{label}: {nm!r} holds non-finite values (NaN or inf)")
+    return u, y
+
+
+def _assemble(theta, cov, na, nb, nk, dt, offset, n_eq, loss, sigma2, *, rho=0.0, cond=1.0):
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
-    a = -theta[:na]
     return ArxModel(
-        a=a,
-        b=theta[na : na + nb].copy(),
+        a=np.asarray(theta[:na], dtype=float).copy(),
+        b=np.asarray(theta[na : na + nb], dtype=float).copy(),
         na=na,
         nb=nb,
         nk=nk,
@@ -292,7 +493,14 @@ def _assemble(theta, cov, na, nb, nk, dt, offset, n_eq, loss, sigma2):
         n_samples=int(n_eq),
         loss=float(loss),
         estimate_offset=bool(offset),
+        determination=float(rho),
+        cond=float(cond),
     )
+
+
+def _null_direction_names(vt_row, cols, names) -> str:
+    big = np.abs(vt_row) >= 0.1 * np.max(np.abs(vt_row))
+    return ", ".join(column_name(c, names) for c, b in zip(cols, big, strict=True) if b)
 
 
 def fit_arx(
@@ -304,9 +512,10 @@ def fit_arx(
     nk: int,
     dt: float,
     estimate_offset: bool = False,
-    products: LaggedProducts | None = None,
+    label: str = "data",
+    names: tuple[str, str] = ("u", "y"),
 ) -> ArxModel:
-    """Least-squares ARX fit on the arrays as given (no hidden detrending).
+    """Least-squares ARX fit on the arrays as given (no hidden detrending), by QR.
 
     Parameters
     ----------
@@ -318,57 +527,75 @@ def fit_arx(
         Sample time in seconds (stored on the model).
     estimate_offset : bool
         Also estimate the constant ``c`` (joint operating-point offset).
-    products : LaggedProducts, optional
-        Pre-built lagged products (from :func:`identification.order.select_order`).
+    label : str
+        How the data are named in error messages (e.g. ``"recording 'sym.csv'"``).
+    names : (str, str)
+        Names of the input and output signals (columns) in messages.
 
     Returns
     -------
     ArxModel
-        Coefficients with standard errors ``sqrt(diag(σ² (ΦᵀΦ)⁻¹))``.
+        Coefficients with standard errors ``sqrt(diag(σ² (ΦᵀΦ)⁻¹))`` (from ``R⁻¹``), the
+        determination ratio and the scaled condition number.
 
     Raises
     ------
     IdentificationError
-        Too few samples for the structure, input not persistently exciting of order
-        ``nb`` (+1 with an offset), or singular regression.
+        Too few samples for the structure, a regressor identically zero, or regressors that
+        are linearly dependent (the input lags alone: not persistently exciting of order nb).
     """
-    _check_orders(na, nb, nk)
+    from scipy.linalg import solve_triangular
+
+    _check_orders(na, nb, nk, label)
     na, nb, nk = int(na), int(nb), int(nk)
-    u = np.asarray(u, dtype=float).ravel()
-    y = np.asarray(y, dtype=float).ravel()
+    u, y = _as_signals(u, y, label, names)
     p = na + nb + int(estimate_offset)
     k0 = max(na, nk + nb - 1)
-    if y.size - k0 <= p:
+    n_eq = y.size - k0
+    if n_eq <= p:
         raise IdentificationError(
-            f"too few samples ({y.size}) for na={na}, nb={nb}, nk={nk}: need more than {k0 + p}"
+            f"{label}: too few samples ({y.size}) for na={na}, nb={nb}, nk={nk}: need more than "
+            f"{k0 + p}"
         )
-    lp = products or LaggedProducts(u, y, max_ylag=na, max_ulag=nk + nb - 1)
-    if lp.input_excitation(nb) < PE_TOL:
-        raise IdentificationError(
-            f"input is not persistently exciting of order {nb} (nb={nb}): the lagged input "
-            "columns are linearly dependent; use a richer input (chirp, PRBS) or a smaller nb"
-        )
-    theta, loss, cond, R = lp.solve(na, nb, nk, offset=estimate_offset)
-    n_eq = lp.n_eq
-    if theta is None:
-        # badly conditioned normal equations: solve the explicit regression by QR instead
-        k0 = lp.k0
-        Phi, target = _regressor(u, y, na, nb, nk, k0, estimate_offset)
-        Phi = Phi.copy()
-        Phi[:, :na] *= -1.0  # back to +y lags, matching the Gram parameterization
-        theta, *_ = np.linalg.lstsq(Phi, target, rcond=None)
-        resid = target - Phi @ theta
-        loss = float(resid @ resid)
-        R = Phi.T @ Phi
-        if np.linalg.matrix_rank(Phi) < p:
+    struct = structure_columns(na, nb, nk, estimate_offset)
+    # factor the input block first, so that its own rank (persistent excitation) is visible
+    order = list(range(na, p)) + list(range(na))
+    cols = [struct[i] for i in order]
+    R = qr_factor(u, y, cols, k0=k0)
+    if not np.all(np.isfinite(R)):
+        raise IdentificationError(f"{label}: the regression overflowed (non-finite QR factor): "
+                                  f"{names[0]!r} or {names[1]!r} is too large in magnitude; rescale it")
+    d = np.linalg.norm(R[:p, :p], axis=0)
+    for c, dj in zip(cols, d, strict=True):
+        if dj == 0:
             raise IdentificationError(
-                f"singular regression for na={na}, nb={nb}, nk={nk}: the data cannot "
-                "separate these parameters"
-            )
-    # the Gram parameterization uses +y(k-i) columns: theta_y = -a
-    sigma2 = loss / max(n_eq - p, 1)
-    cov = sigma2 * np.linalg.inv(R)
-    return _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, loss, sigma2)
+                f"{label}: regressor {column_name(c, names)} is identically zero on the equation "
+                f"window k = {k0}..{y.size - 1}; expected a signal that varies (check the "
+                f"{'input' if c[0] == 'u' else 'output'} column)")
+    q = nb + int(estimate_offset)  # input block (with the constant) leads the factor
+    sol, vt = _solve_factor(R, n_eq)
+    if not np.isfinite(sol.loss):
+        sub = R[:q, :q]
+        _, s_in, vt_in = np.linalg.svd(sub / np.linalg.norm(sub, axis=0))
+        if not s_in[-1] > s_in[0] * max(n_eq, q) * np.finfo(float).eps:
+            raise IdentificationError(
+                f"{label}: input {names[0]!r} is not persistently exciting of order {nb} (nb={nb}): "
+                f"the regressors {_null_direction_names(vt_in[-1], cols[:q], names)} are linearly "
+                f"dependent (relative singular value {s_in[-1] / s_in[0]:.1e}); use a richer input "
+                "(chirp, PRBS) or a smaller nb")
+        raise IdentificationError(
+            f"{label}: singular regression for na={na}, nb={nb}, nk={nk}: the regressors "
+            f"{_null_direction_names(vt[-1], cols, names)} are linearly dependent (relative singular "
+            f"value {sol.singular_values[-1] / sol.singular_values[0]:.1e}); the data cannot separate "
+            "these parameters: lower the orders")
+    sigma2 = sol.loss / max(n_eq - p, 1)
+    Rinv = solve_triangular(R[:p, :p], np.eye(p), check_finite=False)
+    cov_r = sigma2 * (Rinv @ Rinv.T)
+    inv = np.argsort(order)  # factor order -> parameter order [a, b, c]
+    theta = sol.theta[inv]
+    cov = cov_r[np.ix_(inv, inv)]
+    return _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, sol.loss, sigma2,
+                     rho=sol.determination, cond=sol.cond)
 
 
 def fit_arx_iv(
@@ -381,6 +608,8 @@ def fit_arx_iv(
     dt: float,
     estimate_offset: bool = False,
     iterations: int = 3,
+    label: str = "data",
+    names: tuple[str, str] = ("u", "y"),
 ) -> ArxModel:
     """Instrumental-variable ARX estimate, consistent when the noise is not equation error.
 
@@ -389,42 +618,66 @@ def fit_arx_iv(
     instruments, by the noise-free simulated output ``x = B(q)/A(q) u`` of the current model
     (Söderström & Stoica, *System Identification*, ch. 8): start from least squares, then
     ``iterations`` refinements ``θ = (ZᵀΦ)⁻¹ Zᵀy``. Standard errors from the IV covariance
-    ``σ² (ZᵀΦ)⁻¹ ZᵀZ (ZᵀΦ)⁻ᵀ`` (white-noise approximation).
+    ``σ² (ZᵀΦ)⁻¹ ZᵀZ (ZᵀΦ)⁻ᵀ`` (white-noise approximation). The products are accumulated
+    over blocks of rows (memory of one block, not the N × p regressor).
 
     Parameters are those of :func:`fit_arx`; ``iterations >= 1``.
     """
     from scipy.signal import lfilter
 
-    if iterations < 1:
-        raise IdentificationError(f"iterations must be >= 1, got {iterations}")
-    model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
-    u = np.asarray(u, dtype=float).ravel()
-    y = np.asarray(y, dtype=float).ravel()
+    if isinstance(iterations, bool) or int(iterations) != iterations or iterations < 1:
+        raise IdentificationError(f"{label}: iterations must be an integer >= 1, got {iterations!r}")
+    model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset, label=label,
+                    names=names)
+    u, y = _as_signals(u, y, label, names)
+    na, nb, nk = int(na), int(nb), int(nk)
     k0 = max(na, nk + nb - 1)
-    Phi, target = _regressor(u, y, na, nb, nk, k0, estimate_offset)
-    p = Phi.shape[1]
-    for _ in range(iterations):
+    cols = structure_columns(na, nb, nk, estimate_offset)
+    p = len(cols)
+    N = y.size
+    buf_phi = np.empty((CHUNK_ROWS, p + 1))
+    buf_z = np.empty((CHUNK_ROWS, p + 1))
+    for _ in range(int(iterations)):
         with np.errstate(over="ignore", invalid="ignore"):
             x = lfilter(model.B_poly, model.A_poly, u)
             if estimate_offset:
                 x = x + lfilter([1.0], model.A_poly, np.full(u.size, model.offset))
         if not np.all(np.isfinite(x)):
             raise IdentificationError(
-                f"instrumental variables: the model simulated from na={na}, nb={nb}, nk={nk} "
+                f"{label}: instrumental variables: the model simulated from na={na}, nb={nb}, nk={nk} "
                 "diverges, so it cannot provide instruments; use the least-squares estimator")
-        Z, _ = _regressor(u, x, na, nb, nk, k0, estimate_offset)
-        ZtPhi = Z.T @ Phi
+        ZtPhi = np.zeros((p, p))
+        Zty = np.zeros(p)
+        ZtZ = np.zeros((p, p))
+        for start in range(k0, N, CHUNK_ROWS):
+            stop = min(start + CHUNK_ROWS, N)
+            m = stop - start
+            F, Z = buf_phi[:m], buf_z[:m]
+            _fill(F, u, y, cols, start, stop)
+            _fill(Z, u, x, cols, start, stop)
+            ZtPhi += Z[:, :p].T @ F[:, :p]
+            Zty += Z[:, :p].T @ F[:, p]
+            ZtZ += Z[:, :p].T @ Z[:, :p]
+        # equilibrate before solving (columns of very different scales)
+        d = np.sqrt(np.abs(np.diag(ZtZ)))
+        d = np.where(d > 0, d, 1.0)
         try:
-            theta = np.linalg.solve(ZtPhi, Z.T @ target)
+            Ms = ZtPhi / np.outer(d, d)
+            theta = np.linalg.solve(Ms, Zty / d) / d
+            inv = np.linalg.inv(Ms) / np.outer(d, d)
         except np.linalg.LinAlgError:
-            raise IdentificationError("instrumental variables: singular instrument matrix") from None
-        resid = target - Phi @ theta
-        loss = float(resid @ resid)
-        sigma2 = loss / max(target.size - p, 1)
-        inv = np.linalg.inv(ZtPhi)
-        cov = sigma2 * inv @ (Z.T @ Z) @ inv.T
-        # _regressor uses -y columns: theta[:na] is +a; _assemble expects the +y convention
-        theta_g = theta.copy()
-        theta_g[:na] *= -1.0
-        model = _assemble(theta_g, cov, na, nb, nk, dt, estimate_offset, target.size, loss, sigma2)
+            raise IdentificationError(f"{label}: instrumental variables: singular instrument matrix "
+                                      f"for na={na}, nb={nb}, nk={nk}") from None
+        loss = 0.0
+        for start in range(k0, N, CHUNK_ROWS):
+            stop = min(start + CHUNK_ROWS, N)
+            F = buf_phi[: stop - start]
+            _fill(F, u, y, cols, start, stop)
+            r = F[:, p] - F[:, :p] @ theta
+            loss += float(r @ r)
+        n_eq = N - k0
+        sigma2 = loss / max(n_eq - p, 1)
+        cov = sigma2 * inv @ ZtZ @ inv.T
+        model = _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, loss, sigma2,
+                          rho=model.determination, cond=model.cond)
     return replace(model, estimator="iv")

@@ -1,7 +1,18 @@
-"""Discrete → continuous conversion (Tustin), realizations and model analysis.
+"""Discrete → continuous conversion (Tustin, ZOH inverse), realizations and model analysis.
 
 The d2c step is the one piece of LTI algebra python-control lacks; everything else
 (poles, zeros, frequency responses) is delegated to python-control / scipy.
+
+Two conversions (SPEC.md decision A):
+
+* :func:`tustin_d2c` of the whole ARX model, the thesis's path (``IdentifiedModel.continuous``);
+* :func:`zoh_d2c` of the *delay-free part* (:func:`delay_free_part`: ``nk ≥ 2`` splits off a dead
+  time of ``nk − 1`` samples, ``nk = 0`` is feedthrough): the exact inverse of zero-order-hold
+  sampling, from the matrix logarithm of ``[[Ad, Bd], [0, 1]]`` (the ZOH of ``(A, B)`` over dt is
+  ``expm([[A, B], [0, 0]] dt)``, Franklin, Powell & Workman, *Digital Control of Dynamic
+  Systems*, sec. 4.3.3). Sampling the result again at dt gives back the ARX exactly. A real
+  logarithm exists only when no discrete pole lies on the closed negative real axis (or at the
+  origin); otherwise the conversion falls back to Tustin and says so.
 
 Conventions
 -----------
@@ -28,6 +39,9 @@ from .errors import DimensionError, IdentificationError
 
 __all__ = [
     "tustin_d2c",
+    "zoh_d2c",
+    "ZohConversion",
+    "delay_free_part",
     "arx_to_discrete_tf",
     "controllable_canonical",
     "ModelAnalysis",
@@ -39,6 +53,11 @@ __all__ = [
 Z_MINUS_ONE_TOL = 1e-9
 #: Continuous pole magnitude (rad/s) below which a pole counts as an integrator.
 INTEGRATOR_TOL = 1e-9
+#: A discrete pole with ``|Im z| <= NEG_AXIS_TOL·|z|`` and ``Re z < 0``, or ``|z| <=
+#: NEG_AXIS_TOL``, has no real logarithm: the ZOH inverse falls back to Tustin.
+NEG_AXIS_TOL = 1e-8
+#: Largest relative error of ``expm(logm(M)) − M`` accepted for the ZOH inverse.
+ZOH_ROUND_TRIP_TOL = 1e-10
 
 
 def _check_ss(Ad, Bd, Cd, Dd):
@@ -109,6 +128,114 @@ def tustin_d2c(sys_d, *, prewarp: float | None = None) -> control.StateSpace:
     C = 2.0 * Cd @ M
     D = Dd - Cd @ M @ Bd
     return control.ss(A, B, C, D)
+
+
+@dataclass(frozen=True)
+class ZohConversion:
+    """Result of :func:`zoh_d2c`.
+
+    Attributes
+    ----------
+    system : control.StateSpace
+        Continuous model (dt = 0) of the same order as the discrete one.
+    method : {"zoh_inverse", "tustin"}
+        ``"tustin"`` when the ZOH inverse does not exist (see ``note``).
+    round_trip_error : float
+        Relative error of ``expm(logm(M))`` against ``M`` (0 for the Tustin fallback).
+    note : str or None
+        Why the fallback was taken.
+    """
+
+    system: control.StateSpace
+    method: str
+    round_trip_error: float
+    note: str | None = None
+
+
+def _no_real_log(poles: np.ndarray) -> np.ndarray:
+    mag = np.abs(poles)
+    return (mag <= NEG_AXIS_TOL) | ((poles.real < 0) & (np.abs(poles.imag) <= NEG_AXIS_TOL * mag))
+
+
+def zoh_d2c(sys_d) -> ZohConversion:
+    """Continuous model whose zero-order-hold sampling at ``sys_d.dt`` is ``sys_d`` (exactly).
+
+    ``(A, B)`` come from the principal matrix logarithm ``L = logm([[Ad, Bd], [0, I]])``:
+    ``A = L11 / dt``, ``B = L12 / dt``; ``C = Cd``, ``D = Dd`` (a ZOH keeps the output map).
+    The logarithm is taken of the balanced augmented matrix (``scipy.linalg.matrix_balance``)
+    and its round trip ``expm(L)`` is checked.
+
+    Parameters
+    ----------
+    sys_d : control.StateSpace or control.TransferFunction
+        Discrete SISO system, ``dt > 0``, without pure delay (split it off first).
+
+    Returns
+    -------
+    ZohConversion
+        With ``method = "tustin"`` (and a ``note``) when a discrete pole lies on or near the
+        closed negative real axis (no real logarithm) or the round trip is not accurate.
+    """
+    from scipy.linalg import expm, logm, matrix_balance
+
+    dt = sys_d.dt
+    if dt is None or dt is True or not dt > 0:
+        raise IdentificationError(f"zoh_d2c needs a discrete system with dt > 0, got dt={dt!r}")
+    ss = control.ss(sys_d)
+    Ad, Bd, Cd, Dd = _check_ss(ss.A, ss.B, ss.C, ss.D)
+    n, m = Ad.shape[0], Bd.shape[1]
+    if n == 0:
+        return ZohConversion(control.ss([], [], [], Dd), "zoh_inverse", 0.0)
+    poles = np.linalg.eigvals(Ad)
+    bad = _no_real_log(poles)
+    note = None
+    if np.any(bad):
+        where = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in poles[bad])
+        note = (f"discrete pole(s) at z = {where} on or near the closed negative real axis have no "
+                "real logarithm, so no continuous model samples to this one under a zero-order "
+                "hold; the delay-free part was converted by Tustin instead (approximate)")
+    else:
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = Ad
+        M[:n, n:] = Bd
+        M[n:, n:] = np.eye(m)
+        Mb, (perm_scale) = matrix_balance(M, permute=False, separate=True)
+        scale = perm_scale[0]
+        with np.errstate(all="ignore"):
+            Lb = logm(Mb)
+        Lb = np.asarray(Lb)
+        imag = float(np.max(np.abs(np.imag(Lb)))) if np.iscomplexobj(Lb) else 0.0
+        Lb = np.real(Lb)
+        err = float(np.linalg.norm(expm(Lb) - Mb, 1) / max(np.linalg.norm(Mb, 1), 1e-300))
+        L = Lb * (scale[:, None] / scale[None, :])  # undo the diagonal similarity
+        finite = bool(np.all(np.isfinite(L)))
+        if finite and imag <= ZOH_ROUND_TRIP_TOL * max(1.0, np.linalg.norm(Lb, 1)) \
+                and err <= ZOH_ROUND_TRIP_TOL:
+            A = L[:n, :n] / dt
+            B = L[:n, n:] / dt
+            return ZohConversion(control.ss(A, B, Cd, Dd), "zoh_inverse", err)
+        note = (f"the matrix logarithm of the sampled model is not accurate (round-trip error "
+                f"{err:.1e}, imaginary part {imag:.1e}); the delay-free part was converted by "
+                "Tustin instead (approximate)")
+    return ZohConversion(tustin_d2c(control.ss(Ad, Bd, Cd, Dd, dt)), "tustin", 0.0, note)
+
+
+def delay_free_part(a, b, nk: int, dt: float) -> tuple[control.TransferFunction, int]:
+    """The delay-free discrete part of ``A(q) y = B(q) u(k − nk)`` and its dead time in samples.
+
+    SPEC.md decision A: ``nk = 0`` is direct feedthrough (biproper ``B(z)/A(z)``, no dead time);
+    ``nk ≥ 1`` is ``z^{-(nk-1)}`` times the strictly proper ``z^{-1} B(z)/A(z)`` (one sample of
+    the ZOH itself), i.e. a dead time of ``nk − 1`` samples.
+
+    Returns
+    -------
+    (control.TransferFunction, int)
+        The delay-free transfer function (positive powers of z, common degree) and the number
+        of whole samples of dead time ``max(nk − 1, 0)``.
+    """
+    if nk < 0:
+        raise DimensionError(f"nk must be >= 0, got {nk}")
+    return arx_to_discrete_tf(a, b, min(nk, 1), dt), max(int(nk) - 1, 0)
 
 
 def arx_to_discrete_tf(a, b, nk: int, dt: float) -> control.TransferFunction:

@@ -1,9 +1,18 @@
-"""One recording in, one validated continuous model out: the identification stage.
+"""One recording in, one validated model out: the identification stage.
 
 ``identify`` chains operating-point handling → ARX fit (fixed or searched order) →
-validation (estimation data and an optional separate validation recording) → Tustin d2c →
-analysis, and returns an :class:`IdentifiedModel` whose :meth:`~IdentifiedModel.to_dict` is
-one entry of ``models.json`` (key paths in DESIGN.md).
+validation (estimation data and an optional separate validation recording) → the two d2c
+conversions → analysis and data-based checks, and returns an :class:`IdentifiedModel` whose
+:meth:`~IdentifiedModel.to_dict` is one entry of ``models.json`` (key paths in DESIGN.md and
+SPEC.md decision E).
+
+Two continuous models (SPEC.md decision A):
+
+* ``continuous`` — Tustin of the whole ARX model (delay included as poles at s = −2/dt), the
+  thesis's path, used by the continuous-domain design;
+* ``delay_free`` — the ZOH inverse of the delay-free part (:func:`~identification.continuous.
+  zoh_d2c`) in controllable canonical form, with the dead time ``dead_time_s = (nk − 1)·dt``
+  kept separately: :meth:`IdentifiedModel.sampled` samples it exactly at the controller's dt.
 """
 
 from __future__ import annotations
@@ -15,14 +24,25 @@ import control
 import numpy as np
 
 from .arx import ESTIMATORS, ArxModel, fit_arx, fit_arx_iv
-from .continuous import ModelAnalysis, analyze, arx_to_discrete_tf, controllable_canonical, tustin_d2c
-from .errors import ConfigError, DesignerWarning
-from .operating_point import OperatingPoint, estimate_operating_point
-from .order import OrderSearch, select_order
+from .continuous import (
+    ModelAnalysis,
+    ZohConversion,
+    analyze,
+    arx_to_discrete_tf,
+    controllable_canonical,
+    delay_free_part,
+    tustin_d2c,
+    zoh_d2c,
+)
+from .errors import ConfigError, DesignerError, DesignerWarning
+from .operating_point import Equilibrium, OperatingPoint, estimate_operating_point, model_operating_point
+from .order import JointOrderSearch, OrderSearch, check_grid, check_orders, select_order
 from .recording import Recording
+from .sampled import SampledModel
+from .spectral import ModelResponse, SpectralEstimate, arx_frequency_response, welch_frf
 from .validation import PREDICTION_STEPS, ValidationResult, validate_model
 
-__all__ = ["IdentifiedModel", "identify", "MAX_TRACE_POINTS", "LOW_FIT_PERCENT"]
+__all__ = ["IdentifiedModel", "identify", "MAX_TRACE_POINTS", "LOW_FIT_PERCENT", "BODE_POINTS"]
 
 #: Longest trace stored in an artifact (points); longer records are decimated.
 MAX_TRACE_POINTS = 2000
@@ -44,23 +64,47 @@ class IdentifiedModel:
     name : str
     recording : Recording
     operating_point : OperatingPoint
+        What was removed from the data before the fit.
     arx : ArxModel
     order_search : OrderSearch or None
-        None when the orders were fixed by the user.
+        This recording's own order search (None when the orders were fixed by the user).
     estimation : ValidationResult
         Fit and residual tests on the estimation data.
     validation : ValidationResult or None
         The same on the separate validation recording (with the stored operating point).
     validation_recording : Recording or None
     discrete : control.TransferFunction
-        ``z``-domain model (without the offset term).
+        ``z``-domain model (without the offset term), delay included.
     continuous : control.StateSpace
-        Tustin equivalent.
+        Tustin equivalent of ``discrete`` (the thesis path).
     canonical : control.StateSpace
-        Controllable canonical realization of ``continuous`` (the polytope basis).
+        Controllable canonical realization of ``continuous`` (the continuous polytope basis).
     analysis : ModelAnalysis
         Poles, zeros, damping, … of ``continuous``.
+    prewarp : float or None
     warnings : tuple of str
+    delay_samples : int
+        Whole samples of dead time split off the ARX model, ``max(nk − 1, 0)``.
+    dead_time_s : float
+        ``delay_samples · dt``, s.
+    feedthrough : bool
+        ``nk = 0``: the recording's sample was taken after the actuation.
+    delay_free : control.StateSpace
+        Continuous model of the delay-free part (ZOH inverse, or Tustin when it does not
+        exist), controllable canonical form.
+    delay_free_conversion : ZohConversion
+        How ``delay_free`` was obtained.
+    delay_free_analysis : ModelAnalysis
+    equilibrium : Equilibrium
+        Operating point (u0, y0) in absolute units.
+    ranges : dict
+        Recorded ``u_min, u_max, y_min, y_max`` (absolute units).
+    spectral : SpectralEstimate or None
+        Non-parametric frequency response of the estimation recording.
+    response : ModelResponse
+        ARX frequency response with its covariance band.
+    joint : JointOrderSearch or None
+        The common order selection this model took part in.
     """
 
     name: str
@@ -77,18 +121,59 @@ class IdentifiedModel:
     analysis: ModelAnalysis
     prewarp: float | None
     warnings: tuple[str, ...]
+    delay_samples: int = 0
+    dead_time_s: float = 0.0
+    feedthrough: bool = False
+    delay_free: control.StateSpace | None = None
+    delay_free_conversion: ZohConversion | None = None
+    delay_free_analysis: ModelAnalysis | None = None
+    equilibrium: Equilibrium | None = None
+    ranges: dict | None = None
+    spectral: SpectralEstimate | None = None
+    response: ModelResponse | None = None
+    joint: JointOrderSearch | None = None
+
+    @property
+    def noise_std(self) -> float:
+        """Residual (one-step prediction error) standard deviation, output units."""
+        return float(np.sqrt(self.arx.noise_variance))
+
+    def sampled(self, dt_ctrl: float) -> SampledModel:
+        """The plant as a controller running at ``dt_ctrl`` sees it (SPEC.md decision A).
+
+        Exact ZOH of :attr:`delay_free` (controllable canonical basis of the continuous
+        delay-free model) with the dead time :attr:`dead_time_s`, at the controller sample
+        time. At ``dt_ctrl = recording dt`` it reproduces the ARX model's impulse response
+        (exactly for ``nk >= 1``; with ``nk = 0`` the feedthrough reaches the sample one step
+        later, as the runtime samples before it actuates).
+
+        Parameters
+        ----------
+        dt_ctrl : float
+            Controller sample time, s.
+        """
+        c = self.delay_free
+        return SampledModel.from_continuous(c.A, c.B, c.C, c.D, dt_ctrl, dead_time_s=self.dead_time_s,
+                                            label=self.name)
 
     def to_dict(self) -> dict:
         """The ``models.json`` entry (numpy values; use ``artifacts.to_jsonable``)."""
         an = self.analysis
         rec = self.recording
+        osel = None if self.order_search is None else self.order_search.to_dict()
+        if osel is not None and self.joint is not None:
+            na, nb, nk = self.joint.selected
+            osel["own_selected"] = osel["selected"]
+            osel["selected"] = {"na": na, "nb": nb, "nk": nk}
+            osel["common"] = True
         return {
             "name": self.name,
             "dt": rec.dt,
             "source": rec.source_dict(),
-            "operating_point": self.operating_point.to_dict(),
+            "operating_point": {**self.operating_point.to_dict(),
+                                **({} if self.equilibrium is None else self.equilibrium.to_dict())},
             "arx": self.arx.to_dict(),
-            "order_selection": None if self.order_search is None else self.order_search.to_dict(),
+            "order_selection": osel,
             "fit": self.estimation.fit_dict(),
             "residuals": self.estimation.residuals.to_dict(),
             "validation": None if self.validation is None else {
@@ -124,25 +209,52 @@ class IdentifiedModel:
                 "C": self.canonical.C,
                 "D": self.canonical.D,
             },
-            "bode": _bode(self.continuous, rec.dt),
+            "delay_samples": self.delay_samples,
+            "dead_time_s": self.dead_time_s,
+            "feedthrough": self.feedthrough,
+            "delay_free": None if self.delay_free is None else _delay_free_dict(self),
+            "ranges": self.ranges,
+            "noise_std": self.noise_std,
+            "spectral": None if self.spectral is None else self.spectral.to_dict(),
+            "bode": _bode(self),
             "warnings": list(self.warnings),
         }
+
+
+def _delay_free_dict(m: IdentifiedModel) -> dict:
+    c, conv, an = m.delay_free, m.delay_free_conversion, m.delay_free_analysis
+    return {
+        "method": conv.method,
+        "basis": "controllable canonical form of the continuous delay-free model",
+        "note": conv.note,
+        "round_trip_error": conv.round_trip_error,
+        "dead_time_s": m.dead_time_s,
+        "A": c.A, "B": c.B, "C": c.C, "D": c.D,
+        "poles": an.poles, "zeros": an.zeros, "damping": an.damping,
+        "natural_frequencies": an.natural_frequencies, "dc_gain": an.dc_gain,
+        "stable": an.stable, "integrator": an.integrator,
+    }
 
 
 def _trace(rec: Recording, res: ValidationResult) -> dict:
     step = max(1, -(-rec.n_samples // MAX_TRACE_POINTS))
     sl = slice(None, None, step)
-    return {"t": rec.time[sl], "u": rec.u[sl], "y": res.y[sl], "y_sim": res.y_sim[sl]}
+    t = rec.t0 + rec.dt * np.arange(0, rec.n_samples, step)
+    return {"t": t, "u": rec.u[sl], "y": res.y[sl], "y_sim": res.y_sim[sl]}
 
 
-def _bode(sys: control.StateSpace, dt: float) -> dict:
-    w = np.logspace(np.log10(0.01), np.log10(np.pi / dt), BODE_POINTS)
-    g = np.squeeze(control.frequency_response(sys, w).complex)
-    return {
-        "w": w,
-        "mag_db": 20 * np.log10(np.maximum(np.abs(g), 1e-300)),
-        "phase_deg": np.degrees(np.unwrap(np.angle(g))),
-    }
+def _bode(m: IdentifiedModel) -> dict:
+    r = m.response
+    g = np.squeeze(control.frequency_response(m.continuous, r.w).complex)
+    return {**r.to_dict(),
+            "continuous_mag_db": 20 * np.log10(np.maximum(np.abs(g), 1e-300)),
+            "continuous_phase_deg": np.degrees(np.unwrap(np.angle(g)))}
+
+
+def _bode_grid(rec: Recording) -> np.ndarray:
+    nyq = np.pi / rec.dt
+    lo = min(2 * np.pi / (rec.n_samples * rec.dt), 1e-3 * nyq)
+    return np.logspace(np.log10(lo), np.log10(nyq), BODE_POINTS)
 
 
 def identify(
@@ -161,8 +273,10 @@ def identify(
     prewarp: float | None = None,
     prediction_steps: int = PREDICTION_STEPS,
     name: str | None = None,
+    order_search: OrderSearch | None = None,
+    joint: JointOrderSearch | None = None,
 ) -> IdentifiedModel:
-    """Identify a continuous model from one recording.
+    """Identify a model from one recording.
 
     Parameters
     ----------
@@ -180,21 +294,57 @@ def identify(
     criterion : {"bic", "aic", "validation"}
         Order-selection criterion (``"validation"`` needs ``validation``).
     na_max, nb_max, nk_max : int
-        Order-search grid bounds.
+        Order-search grid bounds (checked against the data length before any work).
     validation : Recording, optional
         Separate validation experiment; its fit and residual tests are reported.
     prewarp : float, optional
         Tustin prewarp frequency in rad/s.
     prediction_steps : int
         Horizon of the k-step prediction fit.
+    name : str, optional
+        Label (default: the recording's name).
+    order_search, joint : optional
+        With fixed orders chosen by a common order selection
+        (:func:`identification.order.select_common_order`): this recording's own search and
+        the joint result, stored with the model.
+
+    Raises
+    ------
+    DesignerError
+        Every error names the recording (file) and the key or column involved.
     """
+    label = f"recording '{recording.name}'"
+    try:
+        return _identify(recording, na=na, nb=nb, nk=nk, operating_point=operating_point,
+                         estimator=estimator, criterion=criterion, na_max=na_max, nb_max=nb_max,
+                         nk_max=nk_max, validation=validation, prewarp=prewarp,
+                         prediction_steps=prediction_steps, name=name, order_search=order_search,
+                         joint=joint, label=label)
+    except DesignerError as exc:
+        msg = str(exc)
+        if recording.name in msg or (recording.path and recording.path in msg):
+            raise
+        raise type(exc)(f"{label}: {msg}") from None
+
+
+def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, na_max, nb_max,
+              nk_max, validation, prewarp, prediction_steps, name, order_search, joint, label):
     fixed = [v is not None for v in (na, nb, nk)]
     if any(fixed) and not all(fixed):
-        raise ConfigError("give all three of na, nb, nk to fix the ARX structure, or none of them")
+        raise ConfigError("identification.na/nb/nk: give all three to fix the ARX structure, or none "
+                          "of them")
     if estimator not in ESTIMATORS:
-        raise ConfigError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+        raise ConfigError(f"identification.estimator: expected one of {', '.join(ESTIMATORS)}, got "
+                          f"{estimator!r}")
+    names = (recording.columns.get("input", "u"), recording.columns.get("output", "y"))
     notes: list[str] = []
     op = estimate_operating_point(recording.time, recording.u, recording.y, method=operating_point)
+    offset = op.estimates_offset
+    if all(fixed):
+        check_orders(recording.n_samples, na=na, nb=nb, nk=nk, offset=offset, label=label)
+    else:
+        check_grid(recording.n_samples, na_max=na_max, nb_max=nb_max, nk_max=nk_max, offset=offset,
+                   label=label)
     u, y = op.remove(recording.time, recording.u, recording.y)
     val_data = None
     if validation is not None:
@@ -204,32 +354,58 @@ def identify(
                 f"estimation recording '{recording.name}' has {recording.dt} s"
             )
         val_data = op.remove(validation.time, validation.u, validation.y)
-    search = None
+    search = order_search
     if all(fixed):
-        model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=recording.dt,
-                        estimate_offset=op.estimates_offset)
+        model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=recording.dt, estimate_offset=offset,
+                        label=label, names=names)
     else:
         search = select_order(
             u, y, dt=recording.dt, na_max=na_max, nb_max=nb_max, nk_max=nk_max,
-            criterion=criterion, estimate_offset=op.estimates_offset,
+            criterion=criterion, estimate_offset=offset,
             u_val=None if val_data is None else val_data[0],
-            y_val=None if val_data is None else val_data[1],
+            y_val=None if val_data is None else val_data[1], label=label, names=names,
         )
         model = search.best
-        if model.na == na_max or model.nb == nb_max or model.nk == nk_max:
+    if search is not None:
+        s_na, s_nb, s_nk = (model.na, model.nb, model.nk)
+        if joint is not None:
+            grid_max = (max(c.na for c in joint.candidates), max(c.nb for c in joint.candidates),
+                        max(c.nk for c in joint.candidates))
+        else:
+            grid_max = (na_max, nb_max, nk_max)
+        if s_na == grid_max[0] or s_nb == grid_max[1] or s_nk == grid_max[2]:
             notes.append(
-                f"selected order (na={model.na}, nb={model.nb}, nk={model.nk}) lies on the "
-                "edge of the search grid; widen the grid"
-            )
+                f"selected order (na={s_na}, nb={s_nb}, nk={s_nk}) lies on the edge of the search "
+                "grid; widen the grid (identification.na_max / nb_max / nk_max)")
     if estimator == "iv":
         model = fit_arx_iv(u, y, na=model.na, nb=model.nb, nk=model.nk, dt=recording.dt,
-                           estimate_offset=op.estimates_offset)
+                           estimate_offset=offset, label=label, names=names)
+    if not model.determined:
+        notes.append(
+            f"the ARX estimate (na={model.na}, nb={model.nb}, nk={model.nk}) is not determined by the "
+            f"data: along its least-determined parameter direction the standard error is "
+            f"{model.determination:.2g} times the size of the parameter vector (the input does not "
+            "excite these lags against the noise); lower the orders or use a richer input")
     est = validate_model(model, u, y, steps=prediction_steps)
     val = None if val_data is None else validate_model(model, *val_data, steps=prediction_steps)
     disc = arx_to_discrete_tf(model.a, model.b, model.nk, model.dt)
     cont = tustin_d2c(disc, prewarp=prewarp)
     canon = controllable_canonical(cont)
     an = analyze(cont)
+    # delay-free part, its ZOH inverse and the dead time (SPEC.md decision A)
+    free_tf, delay = delay_free_part(model.a, model.b, model.nk, model.dt)
+    conv = zoh_d2c(free_tf)
+    if conv.note:
+        notes.append(conv.note)
+    free = controllable_canonical(conv.system)
+    free_an = analyze(free)
+    equilibrium = model_operating_point(op, model, recording.u, recording.y)
+    ranges = {"u_min": float(recording.u.min()), "u_max": float(recording.u.max()),
+              "y_min": float(recording.y.min()), "y_max": float(recording.y.max())}
+    spectral = None
+    if recording.n_samples >= 64:
+        spectral = welch_frf(recording.u, recording.y, dt=recording.dt, label=label)
+    response = arx_frequency_response(model, _bode_grid(recording))
     if not est.residuals.autocorrelation_ok:
         notes.append("residuals are not white (autocorrelation outside the 99 % band): "
                      "noise is coloured or the order is too low")
@@ -255,9 +431,13 @@ def identify(
         else:
             note += ": feedback linearization's zero dynamics are unstable"
         notes.append(note)
+    if joint is not None:
+        for line in joint.notes():
+            if f"'{recording.name}'" in line or f"'{name}'" in line:
+                notes.append(line)
     label = name or recording.name
     for n in notes:
-        warnings.warn(f"model '{label}': {n}", DesignerWarning, stacklevel=2)
+        warnings.warn(f"model '{label}': {n}", DesignerWarning, stacklevel=3)
     return IdentifiedModel(
         name=label,
         recording=recording,
@@ -273,4 +453,15 @@ def identify(
         analysis=an,
         prewarp=prewarp,
         warnings=tuple(notes),
+        delay_samples=int(delay),
+        dead_time_s=float(delay * recording.dt),
+        feedthrough=model.nk == 0,
+        delay_free=free,
+        delay_free_conversion=conv,
+        delay_free_analysis=free_an,
+        equilibrium=equilibrium,
+        ranges=ranges,
+        spectral=spectral,
+        response=response,
+        joint=joint,
     )

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .errors import ConfigError
+from .errors import ConfigError, DesignerError
 from .identify import IdentifiedModel, identify
+from .operating_point import estimate_operating_point
+from .order import check_grid, check_orders, select_common_order
 from .recording import load_recording
 
 __all__ = ["identify_recordings", "models_document", "TOOL_NAME"]
@@ -24,10 +26,18 @@ def identify_recordings(
 ) -> list[IdentifiedModel]:
     """Read every recording (and its validation recording), then identify each.
 
-    All files are read and checked before any fit, so a bad file fails fast and nothing is
-    half-done. ``columns`` holds ``time_col``, ``input_col``, ``output_col``, ``dt`` for
-    :func:`~identification.recording.load_recording`; ``options`` the keyword options of
+    All files are read and checked, and the order grid (or the fixed orders) checked against
+    every recording's length and the work budget, before any fit, so a bad input fails fast and
+    nothing is half-done. ``columns`` holds ``time_col``, ``input_col``, ``output_col``, ``dt``
+    for :func:`~identification.recording.load_recording`; ``options`` the keyword options of
     :func:`~identification.identify.identify`.
+
+    When the orders are not fixed, one structure is selected for all recordings
+    (:func:`~identification.order.select_common_order`: the sum of the per-recording criteria
+    over the common grid, each on its own data, among the structures containing every
+    recording's own best) and every recording is fitted with it; each model keeps its own
+    ranked table (``models[i].order_selection``) and :func:`models_document` writes the joint
+    table (``order_selection``).
     """
     columns = dict(columns or {})
     options = dict(options or {})
@@ -38,17 +48,52 @@ def identify_recordings(
         )
     if names is not None and len(names) != len(paths):
         raise ConfigError(f"{len(names)} name(s) for {len(paths)} recording(s)")
+    na, nb, nk = orders
+    fixed = [v is not None for v in (na, nb, nk)]
+    if any(fixed) and not all(fixed):
+        raise ConfigError("identification.na/nb/nk: give all three to fix the ARX structure, or none "
+                          "of them")
     recs = [load_recording(p, **columns) for p in paths]
     labels = list(names) if names is not None else [r.name for r in recs]
     dupes = sorted({n for n in labels if labels.count(n) > 1})
     if dupes:
         raise ConfigError(f"recordings must have distinct names, got {', '.join(map(repr, dupes))} twice")
     vals = [load_recording(p, **columns) for p in validation] if validation else [None] * len(recs)
-    na, nb, nk = orders
-    return [
-        identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, **options)
-        for r, v, n in zip(recs, vals, labels, strict=True)
-    ]
+    method = options.get("operating_point") or "offset"
+    ops = [estimate_operating_point(r.time, r.u, r.y, method=method) for r in recs]
+    offset = ops[0].estimates_offset
+    grid = {k: options[k] for k in ("na_max", "nb_max", "nk_max") if options.get(k) is not None}
+    # bounded work: every recording is checked against the grid / orders before any fit
+    for r in recs:
+        if all(fixed):
+            check_orders(r.n_samples, na=na, nb=nb, nk=nk, offset=offset, label=r.label)
+        else:
+            check_grid(r.n_samples, na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10),
+                       nk_max=grid.get("nk_max", 3), offset=offset, label=r.label)
+    if all(fixed):
+        return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, **options)
+                for r, v, n in zip(recs, vals, labels, strict=True)]
+    criterion = options.get("criterion") or "bic"
+    datasets = []
+    val_sets = []
+    for r, v, op in zip(recs, vals, ops, strict=True):
+        u, y = op.remove(r.time, r.u, r.y)
+        datasets.append((u, y, r.dt))
+        val_sets.append((None, None) if v is None else op.remove(v.time, v.u, v.y))
+    try:
+        joint = select_common_order(
+            datasets, labels=labels, criterion=criterion, estimate_offset=offset,
+            validation=val_sets if any(v is not None for v in vals) else None, **grid)
+    except DesignerError as exc:
+        msg = str(exc)
+        if not any(r.label in msg or f"'{n}'" in msg for r, n in zip(recs, labels, strict=True)):
+            msg = f"{', '.join(r.label for r in recs)}: {msg}"
+        raise type(exc)(msg) from None
+    del datasets, val_sets
+    na, nb, nk = joint.selected
+    opts = {k: v for k, v in options.items() if k not in ("na_max", "nb_max", "nk_max", "criterion")}
+    return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, order_search=s, joint=joint, **opts)
+            for r, v, n, s in zip(recs, vals, labels, joint.searches, strict=True)]
 
 
 def models_document(models: Sequence[IdentifiedModel]) -> dict:
@@ -59,5 +104,9 @@ def models_document(models: Sequence[IdentifiedModel]) -> dict:
         tool_version = version(TOOL_NAME)
     except PackageNotFoundError:  # running from a source tree
         tool_version = "unknown"
-    return {"tool": {"name": TOOL_NAME, "version": tool_version},
-            "models": [m.to_dict() for m in models]}
+    doc = {"tool": {"name": TOOL_NAME, "version": tool_version},
+           "models": [m.to_dict() for m in models]}
+    joints = [m.joint for m in models if m.joint is not None]
+    if joints:
+        doc["order_selection"] = joints[0].to_dict()
+    return doc

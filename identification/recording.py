@@ -1,27 +1,56 @@
 """Reading and validating one experiment (input/output recording).
 
-Formats: CSV (pandas), MATLAB ``.mat`` (scipy.io) and Parquet (pyarrow via pandas). Every
-problem a user can make raises :class:`~identification.errors.RecordingError` whose message
-names the file and says what was expected and what was found.
+Formats: CSV (pyarrow's typed CSV reader), MATLAB ``.mat`` (scipy.io) and Parquet (pyarrow).
+Every problem a user can make raises :class:`~identification.errors.RecordingError` whose
+message names the file and the column and says what was expected and what was found.
+
+What "read as meant" means here:
+
+* the file must be a regular file no larger than :data:`MAX_RECORDING_BYTES` (a directory,
+  FIFO or device is refused at once, :func:`identification.files.check_regular_file`);
+* only the columns used are converted, directly to float64 (memory proportional to the data:
+  a 10⁷-row CSV needs about twice its size, ``benchmarks/bench_recordings.py``);
+* a UTF-8 byte-order mark is dropped, whole-line ``#`` comments are skipped, the separator is
+  the most frequent of ``, ; tab`` in the header line;
+* column names must be unique (``y,y`` is refused: which one would be meant?);
+* a value must be a number as written in CSV (``1.5``, ``-2e-3``, ``inf``); ``1_000``, ``0x10``,
+  ``true`` are refused with the row. Booleans, text and bytes columns (Parquet) are refused;
+* a time column may hold seconds, or date-times / durations (Parquet timestamp, duration,
+  date, time-of-day types; CSV ISO 8601 date-times ``2024-01-01T00:00:00.5`` or durations
+  ``0 days 00:00:01.5`` / ``00:00:01.5``), converted to seconds from the first sample;
+* every used column must have the same length (``.mat`` variables are separate arrays);
+* every value must be finite and within ``±`` :data:`MAX_ABS_VALUE`, and a varying column
+  must vary by more than :data:`MIN_SPREAD` (the identification squares the data: larger
+  magnitudes overflow, smaller ones underflow).
 """
 
 from __future__ import annotations
 
 import csv
 import hashlib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import RecordingError
+from .files import check_regular_file
 
-__all__ = ["Recording", "load_recording", "recording_from_arrays", "JITTER_TOL"]
+__all__ = ["Recording", "load_recording", "recording_from_arrays", "JITTER_TOL",
+           "MAX_RECORDING_BYTES", "MAX_ABS_VALUE", "MIN_SPREAD", "MIN_SAMPLES"]
 
 #: Largest allowed deviation of a sample interval from dt, as a fraction of dt.
 JITTER_TOL = 0.01
 #: Fewest samples accepted in a recording at all.
 MIN_SAMPLES = 10
+#: Largest recording file read (bytes); about 4.5·10⁷ CSV rows of time, u, y.
+MAX_RECORDING_BYTES = 1 << 30
+#: Largest magnitude of a recorded value: squares and lagged products of 10⁷ samples must stay
+#: far from overflow (1e100² · 10⁸ = 1e208 < 1.8e308).
+MAX_ABS_VALUE = 1e100
+#: Smallest spread (max − min) of a varying column: squares must stay far from underflow.
+MIN_SPREAD = 1e-100
 
 
 @dataclass(frozen=True)
@@ -37,11 +66,14 @@ class Recording:
     dt : float
         Sample time in seconds.
     t0 : float
-        Time of the first sample in seconds.
+        Time of the first sample in seconds (0 for a date-time column: the origin is in
+        ``columns["time_origin"]``).
     path : str or None
         Source file.
     sha256 : str or None
         Hex digest of the source file's bytes (provenance).
+    columns : dict
+        Column names used (``input``, ``output``, ``time``) and time-column facts.
     """
 
     name: str
@@ -66,6 +98,11 @@ class Recording:
     def duration_s(self) -> float:
         return self.dt * self.n_samples
 
+    @property
+    def label(self) -> str:
+        """How the recording is named in messages: ``recording 'file.csv'``."""
+        return f"recording '{Path(self.path).name}'" if self.path else f"recording '{self.name}'"
+
     def source_dict(self) -> dict:
         """Provenance block for artifacts."""
         return {
@@ -77,80 +114,323 @@ class Recording:
         }
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+# ---------------------------------------------------------------------------------------
+# column values
+# ---------------------------------------------------------------------------------------
+@dataclass
+class _Column:
+    """A column as read: float64 values, or seconds with time facts."""
+
+    values: np.ndarray
+    meta: dict = field(default_factory=dict)
 
 
-def _read_table(path: Path, label: str):
-    """Return a mapping column name -> 1-D object/float array."""
-    suffix = path.suffix.lower()
-    if suffix == ".mat":
-        return _read_mat(path, label)
-    import pandas as pd
+def _first_bad(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
 
-    if suffix in (".parquet", ".pq"):
-        try:
-            df = pd.read_parquet(path)
-        except Exception as exc:  # pyarrow raises many unrelated types
-            raise RecordingError(f"{label}: not a readable Parquet file ({exc.__class__.__name__})") from None
-        return {str(c): df[c].to_numpy() for c in df.columns}
-    # CSV (default for .csv, .txt and anything else)
-    raw = path.read_bytes()
+
+def _check_values(arr: np.ndarray, name: str, label: str) -> np.ndarray:
+    """Finite and within the scale limits, else one line naming the column and row."""
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = _first_bad(bad)
+        raise RecordingError(
+            f"{label}: column {name!r} has {int(bad.sum())} missing or non-finite value(s) (empty, "
+            f"NaN, inf), first at row {i + 1}; expected finite numbers")
+    if arr.size:
+        big = float(np.max(np.abs(arr)))
+        if big > MAX_ABS_VALUE:
+            i = _first_bad(np.abs(arr) > MAX_ABS_VALUE)
+            raise RecordingError(
+                f"{label}: column {name!r} holds values up to {big:.3g} (first at row {i + 1}), beyond "
+                f"the ±{MAX_ABS_VALUE:.0e} the identification can square without overflow; expected "
+                "values in physical units (rescale the column)")
+        spread = float(np.ptp(arr))
+        if 0.0 < spread < MIN_SPREAD:
+            raise RecordingError(
+                f"{label}: column {name!r} varies by only {spread:.3g}, below the {MIN_SPREAD:.0e} the "
+                "identification can square without underflow; expected values in physical units "
+                "(rescale the column)")
+    return arr
+
+
+def _arrow_numeric(col, name: str, label: str, *, time: bool) -> _Column:
+    """Arrow array → float64 (numbers) or seconds (date-time / duration, time column only)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    t = col.type
+    if pa.types.is_dictionary(t):
+        col = col.cast(t.value_type) if hasattr(col, "cast") else col
+        t = col.type
+    if isinstance(col, pa.ChunkedArray):
+        col = col.combine_chunks() if col.num_chunks != 1 else col.chunk(0)
+    if pa.types.is_boolean(t):
+        raise RecordingError(f"{label}: column {name!r} is boolean, expected a numeric column "
+                             "(integer or floating point)")
+    if pa.types.is_string(t) or pa.types.is_large_string(t) or pa.types.is_binary(t) \
+            or pa.types.is_large_binary(t) or pa.types.is_fixed_size_binary(t):
+        kind = "text" if "string" in str(t) else "bytes"
+        raise RecordingError(f"{label}: column {name!r} holds {kind} ({t}), expected a numeric column "
+                             "(integer or floating point)")
+    temporal = (pa.types.is_timestamp(t) or pa.types.is_duration(t) or pa.types.is_date(t)
+                or pa.types.is_time(t))
+    if temporal:
+        if not time:
+            raise RecordingError(f"{label}: column {name!r} holds {t} values, expected numbers "
+                                 "(only the time column may hold dates or durations)")
+        return _temporal_seconds(col, name, label)
+    if not (pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_decimal(t)):
+        raise RecordingError(f"{label}: column {name!r} has type {t}, expected a numeric column "
+                             "(integer or floating point)")
+    if col.null_count:
+        i = _first_bad(np.asarray(pc.is_null(col)))
+        raise RecordingError(
+            f"{label}: column {name!r} has {col.null_count} missing or non-finite value(s) (empty, "
+            f"NaN, inf), first at row {i + 1}; expected finite numbers")
+    # zero-copy view of the (combined) Arrow buffer: no second copy of the data
+    return _Column(np.asarray(col.cast(pa.float64()) if not pa.types.is_float64(t) else col))
+
+
+_UNIT_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _temporal_seconds(col, name: str, label: str) -> _Column:
+    """Seconds from the first sample (date-times) or as given (durations, times of day)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if col.null_count:
+        i = _first_bad(np.asarray(pc.is_null(col)))
+        raise RecordingError(f"{label}: time column {name!r} has {col.null_count} missing value(s), "
+                             f"first at row {i + 1}; expected a time for every sample")
+    t = col.type
+    if pa.types.is_date32(t):
+        ints, scale = np.asarray(col.cast(pa.int32())).astype(np.int64), 86400.0
+    elif pa.types.is_date64(t):
+        ints, scale = np.asarray(col.cast(pa.int64())), 1e-3
+    else:
+        width = pa.int32() if pa.types.is_time32(t) else pa.int64()
+        ints, scale = np.asarray(col.cast(width)).astype(np.int64), _UNIT_S[t.unit]
+    if ints.size == 0:
+        return _Column(np.zeros(0))
+    meta = {"time_type": str(t)}
+    if pa.types.is_timestamp(t) or pa.types.is_date(t):
+        meta["time_origin"] = str(col[0])
+        secs = (ints - ints[0]).astype(float) * scale  # exact integer differences first
+    else:
+        secs = ints.astype(float) * scale
+    return _Column(secs, meta)
+
+
+# ---------------------------------------------------------------------------------------
+# CSV
+# ---------------------------------------------------------------------------------------
+_COMMENT = re.compile(rb"(?m)^[ \t]*#[^\n]*(?:\n|$)")
+_NUMBER = re.compile(r"^\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)\s*$",
+                     re.IGNORECASE)
+
+
+def _split_header(raw: bytes, label: str):
+    """(names, separator, byte offset of the first data line)."""
+    pos = 0
+    n = len(raw)
+    while pos < n:
+        end = raw.find(b"\n", pos)
+        end = n if end < 0 else end
+        line = raw[pos:end]
+        if line.strip():
+            break
+        pos = end + 1
+    else:
+        raise RecordingError(f"{label}: file is empty (expected a header line and numeric rows)")
+    try:
+        text = line.decode("utf-8").rstrip("\r")
+    except UnicodeDecodeError:
+        raise RecordingError(f"{label}: not UTF-8 text, expected a CSV text file") from None
+    counts = {s: text.count(s) for s in (",", ";", "\t")}
+    sep = max(counts, key=lambda s: counts[s]) if any(counts.values()) else ","
+    names = [c.strip() for c in next(csv.reader([text], delimiter=sep))]
+    seen: dict[str, int] = {}
+    for i, nm in enumerate(names):
+        if nm in seen:
+            raise RecordingError(
+                f"{label}: duplicate column name {nm!r} (columns {seen[nm] + 1} and {i + 1}); expected "
+                "unique column names")
+        seen[nm] = i
+    names = [nm if nm else f"column {i + 1}" for i, nm in enumerate(names)]
+    return names, sep, min(end + 1, n)
+
+
+def _ragged_line(data: bytes, sep: str, n_cols: int):
+    """(data row, number of fields) of the first row whose field count differs from the header."""
+    i = 0
+    for ln in data.decode("utf-8", errors="replace").splitlines():
+        if not ln.strip():
+            continue
+        i += 1
+        k = len(next(csv.reader([ln], delimiter=sep)))
+        if k != n_cols:
+            return i, k
+    return None
+
+
+def _read_csv(raw: bytes, label: str, wanted: list[str], time_col: str | None):
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
     if not raw.strip():
         raise RecordingError(f"{label}: file is empty (expected a header line and numeric rows)")
     if b"\x00" in raw[:4096]:
         raise RecordingError(f"{label}: binary data, expected a CSV text file")
-    try:
-        raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise RecordingError(f"{label}: not UTF-8 text, expected a CSV text file") from None
-    try:
-        df = pd.read_csv(path, sep=None, engine="python", comment="#", dtype=str, skipinitialspace=True)
-    except pd.errors.ParserError as exc:
-        msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "parse error"
-        raise RecordingError(f"{label}: ragged or malformed CSV rows ({msg})") from None
-    except pd.errors.EmptyDataError:
-        raise RecordingError(f"{label}: file is empty (expected a header line and numeric rows)") from None
-    except csv.Error as exc:
-        raise RecordingError(f"{label}: cannot parse as CSV ({exc})") from None
-    if df.shape[0] == 0:
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    if _COMMENT.search(raw):
+        raw = _COMMENT.sub(b"", raw)
+    names, sep, start = _split_header(raw, label)
+    cols_present = {nm: i for i, nm in enumerate(names)}
+    missing = [w for w in wanted if w not in cols_present]
+    if missing:
+        have = ", ".join(repr(c) for c in names[:12])
+        raise RecordingError(f"{label}: missing column {missing[0]!r} (columns present: {have})")
+    data = pa.py_buffer(raw).slice(start)
+    if not raw[start:].strip():
         raise RecordingError(f"{label}: header only, no data rows")
-    # pandas pads short rows with NaN silently: detect ragged rows explicitly.
-    n_cols = df.shape[1]
-    lines = [ln for ln in raw.decode("utf-8").splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    sep = _guess_sep(lines[0])
-    for i, ln in enumerate(lines[1:], start=2):
-        if len(ln.split(sep)) != n_cols:
-            raise RecordingError(
-                f"{label}: ragged row at line {i}: {len(ln.split(sep))} fields, header has {n_cols}"
-            )
-    return {str(c).strip(): df[c].to_numpy() for c in df.columns}
+    use = list(wanted) + ([time_col] if time_col in cols_present and time_col not in wanted else [])
+
+    def read(types):
+        return pcsv.read_csv(
+            pa.BufferReader(data),
+            read_options=pcsv.ReadOptions(column_names=names, use_threads=True),
+            parse_options=pcsv.ParseOptions(delimiter=sep),
+            convert_options=pcsv.ConvertOptions(include_columns=use, column_types=types,
+                                                 strings_can_be_null=False))
+
+    types = {c: pa.float64() for c in use}
+    try:
+        table = read(types)
+    except pa.ArrowInvalid as exc:
+        table = _csv_error(exc, read, types, names, use, time_col, raw[start:], sep, label)
+    out = {}
+    for c in use:
+        col = _arrow_numeric(table.column(c), c, label, time=c == time_col)
+        out[c] = col
+    return out
 
 
-def _guess_sep(header: str) -> str:
-    for sep in (",", ";", "\t"):
-        if sep in header:
-            return sep
-    return ","
+def _csv_error(exc, read, types, names, use, time_col, data: bytes, sep, label):
+    """Turn a pyarrow CSV error into one line (or retry a date-time time column)."""
+    import pyarrow as pa
+
+    msg = str(exc)
+    if "Expected" in msg and "columns" in msg:
+        hit = _ragged_line(data, sep, len(names))
+        if hit:
+            raise RecordingError(f"{label}: ragged row: data row {hit[0]} has {hit[1]} fields, the "
+                                 f"header has {len(names)}; expected the same number in every row") \
+                from None
+        raise RecordingError(f"{label}: ragged or malformed CSV rows ({msg.splitlines()[0]})") from None
+    m = re.search(r"column #(\d+)", msg)
+    if not m:
+        raise RecordingError(f"{label}: cannot parse as CSV ({msg.splitlines()[0][:120]})") from None
+    name = names[int(m.group(1))]
+    if name == time_col:
+        for ttype in (pa.timestamp("ns"), pa.timestamp("ns", tz="UTC")):
+            try:
+                return read({**types, name: ttype})
+            except pa.ArrowInvalid as exc2:
+                m2 = re.search(r"column #(\d+)", str(exc2))
+                if m2 and names[int(m2.group(1))] != name:
+                    return _csv_error(exc2, read, {**types, name: ttype}, names, use, None, data, sep,
+                                      label)
+        table = read({**types, name: pa.string()})
+        return _text_time(table, name, names, use, read, types, data, sep, label)
+    table = read({**types, name: pa.string()})
+    vals = table.column(name).to_pylist()
+    for i, v in enumerate(vals):
+        if v is not None and not _NUMBER.match(v):
+            raise RecordingError(f"{label}: column {name!r} row {i + 1}: expected a number, got "
+                                 f"{v[:20]!r}") from None
+    raise RecordingError(f"{label}: column {name!r}: expected numbers ({msg.splitlines()[0][:120]})") \
+        from None
 
 
-def _read_mat(path: Path, label: str):
+def _text_time(table, name, names, use, read, types, data, sep, label):
+    """A CSV time column of text: ISO 8601 durations (``0 days 00:00:01.5``, ``00:00:01.5``)."""
+    import pandas as pd
+    import pyarrow as pa
+
+    s = table.column(name).to_pandas()
+    try:
+        td = pd.to_timedelta(s)
+    except (ValueError, TypeError):
+        bad = next((v for v in s if not _looks_like_time(v)), s.iloc[0] if len(s) else "")
+        row = int(np.flatnonzero(s.to_numpy() == bad)[0]) + 1 if len(s) else 1
+        raise RecordingError(
+            f"{label}: time column {name!r} row {row}: expected seconds, an ISO 8601 date-time "
+            f"(2024-01-01T00:00:00.5) or a duration (00:00:01.5), got {str(bad)[:30]!r}") from None
+    secs = td.to_numpy(dtype="timedelta64[ns]").astype(np.int64)
+    out = table.drop([name]).append_column(name, pa.array(secs, type=pa.duration("ns")))
+    return out
+
+
+def _looks_like_time(v) -> bool:
+    import pandas as pd
+
+    try:
+        pd.to_timedelta(v)
+        return True
+    except (ValueError, TypeError):
+        return False
+
+
+# ---------------------------------------------------------------------------------------
+# Parquet and MATLAB
+# ---------------------------------------------------------------------------------------
+def _read_parquet(path: Path, label: str, wanted: list[str], time_col: str | None):
+    import pyarrow.parquet as pq
+
+    try:
+        pf = pq.ParquetFile(path)
+        names = list(pf.schema_arrow.names)
+    except Exception as exc:  # pyarrow raises many unrelated types
+        raise RecordingError(f"{label}: not a readable Parquet file ({exc.__class__.__name__})") from None
+    seen = set()
+    for nm in names:
+        if nm in seen:
+            raise RecordingError(f"{label}: duplicate column name {nm!r}; expected unique column names")
+        seen.add(nm)
+    missing = [w for w in wanted if w not in seen]
+    if missing:
+        have = ", ".join(repr(c) for c in names[:12])
+        raise RecordingError(f"{label}: missing column {missing[0]!r} (columns present: {have})")
+    use = list(wanted) + ([time_col] if time_col in seen and time_col not in wanted else [])
+    try:
+        table = pf.read(columns=use)
+    except Exception as exc:
+        raise RecordingError(f"{label}: not a readable Parquet file ({exc.__class__.__name__})") from None
+    return {c: _arrow_numeric(table.column(c), c, label, time=c == time_col) for c in use}
+
+
+def _read_mat(path: Path, label: str, wanted: list[str], time_col: str | None):
     import scipy.io
 
     try:
         data = scipy.io.loadmat(path)
+    except NotImplementedError:
+        raise RecordingError(f"{label}: MATLAB v7.3 (HDF5) .mat files are not supported; save it with "
+                             "save(..., '-v7')") from None
     except Exception as exc:
         raise RecordingError(f"{label}: not a readable MATLAB .mat file ({exc.__class__.__name__})") from None
-    out = {}
+    out: dict[str, np.ndarray] = {}
+    kinds: dict[str, str] = {}
     for key, val in data.items():
         if key.startswith("__"):
             continue
         arr = np.asarray(val)
         if arr.dtype.kind not in "fiu":
+            kinds[key] = {"b": "boolean", "c": "complex", "U": "text", "S": "bytes", "O": "a cell or "
+                          "struct"}.get(arr.dtype.kind, str(arr.dtype))
             continue
         if arr.ndim == 2 and 1 in arr.shape:
             out[key] = arr.ravel()
@@ -166,58 +446,45 @@ def _read_mat(path: Path, label: str):
             elif arr.shape[1] == 2:
                 out.setdefault("u", arr[:, 0])
                 out.setdefault("y", arr[:, 1])
+        else:
+            kinds[key] = f"a {arr.ndim}-D array of shape {arr.shape}"
     if not out:
         raise RecordingError(f"{label}: .mat file holds no numeric variables")
-    return out
+    cols = {}
+    for w in list(wanted) + ([time_col] if time_col in out and time_col not in wanted else []):
+        if w not in out:
+            if w in kinds:
+                raise RecordingError(f"{label}: variable {w!r} is {kinds[w]}, expected a numeric vector")
+            have = ", ".join(repr(c) for c in list(out)[:12])
+            raise RecordingError(f"{label}: missing column {w!r} (columns present: {have})")
+        cols[w] = _Column(np.ascontiguousarray(out[w], dtype=float))
+    return cols
 
 
-def _numeric_column(cols, name: str, label: str) -> np.ndarray:
-    if name not in cols:
-        have = ", ".join(repr(c) for c in list(cols)[:12])
-        raise RecordingError(f"{label}: missing column {name!r} (columns present: {have})")
-    raw = cols[name]
-    try:
-        arr = np.asarray(raw, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None:
-        vals = np.asarray(raw, dtype=object)
-        for i, v in enumerate(vals):
-            try:
-                float(v)
-            except (TypeError, ValueError):
-                raise RecordingError(
-                    f"{label}: column {name!r} row {i + 1}: expected a number, got {str(v)[:20]!r}"
-                ) from None
-        arr = vals.astype(float)
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise RecordingError(
-            f"{label}: column {name!r} has {int(bad.sum())} non-finite value(s) (NaN/inf), "
-            f"first at row {i + 1}"
-        )
-    return arr
-
-
+# ---------------------------------------------------------------------------------------
+# time and the public readers
+# ---------------------------------------------------------------------------------------
 def _check_time(t: np.ndarray, label: str, time_col: str) -> tuple[float, float]:
     d = np.diff(t)
     if np.any(d <= 0):
-        i = int(np.flatnonzero(d <= 0)[0])
+        i = _first_bad(d <= 0)
         raise RecordingError(
             f"{label}: time column {time_col!r} is not strictly increasing (row {i + 2}: "
             f"{t[i + 1]!r} after {t[i]!r})"
         )
     dt = float(np.median(d))
     jitter = float(np.max(np.abs(d - dt)) / dt)
+    del d
     if jitter > JITTER_TOL:
         raise RecordingError(
             f"{label}: time column {time_col!r} is not uniformly sampled (max jitter "
             f"{100 * jitter:.1f} % of dt = {dt:.6g} s; at most {100 * JITTER_TOL:.0f} % accepted)"
         )
-    # a least-squares dt is more accurate than the median for long records
-    n = np.arange(t.size)
-    dt = float(np.polyfit(n, t, 1)[0]) if t.size > 2 else dt
+    # a least-squares dt is more accurate than the median for long records (closed form)
+    n = t.size
+    if n > 2:
+        k = np.arange(n, dtype=float) - (n - 1) / 2.0
+        dt = float(k @ (t - t[0]) / (n * (n * n - 1) / 12.0))
     return float(t[0]), dt
 
 
@@ -235,7 +502,8 @@ def load_recording(
     Parameters
     ----------
     path : str or Path
-        ``.csv`` (any of ``, ; tab`` separators, ``#`` comments), ``.mat`` or ``.parquet``.
+        ``.csv`` (any of ``, ; tab`` separators, ``#`` comments), ``.mat`` or ``.parquet``
+        (see the module docstring for what is accepted).
     time_col, input_col, output_col : str
         Column names. For ``.mat`` files a 2-D variable ``M`` exposes its columns as ``M[0]``,
         ``M[1]``…, and a 3-column matrix also as ``time, u, y`` (2 columns: ``u, y``).
@@ -254,25 +522,49 @@ def load_recording(
     RecordingError
         With one line naming the file and the problem.
     """
+    from .files import read_bytes_bounded
+
     path = Path(path)
     label = f"recording '{path.name}'"
-    if not path.is_file():
-        raise RecordingError(f"{label}: file not found ({path})")
-    cols = _read_table(path, label)
-    u = _numeric_column(cols, input_col, label)
-    y = _numeric_column(cols, output_col, label)
+    check_regular_file(path, label=label, max_bytes=MAX_RECORDING_BYTES, error=RecordingError)
+    if dt is not None and not (isinstance(dt, (int, float)) and not isinstance(dt, bool)
+                               and np.isfinite(dt) and dt > 0):
+        raise RecordingError(f"{label}: --dt must be a finite number of seconds > 0, got {dt!r}")
+    wanted = [input_col, output_col]
+    suffix = path.suffix.lower()
+    if suffix == ".mat":
+        cols = _read_mat(path, label, wanted, time_col)
+        digest = _sha256(path)
+    elif suffix in (".parquet", ".pq"):
+        cols = _read_parquet(path, label, wanted, time_col)
+        digest = _sha256(path)
+    else:  # CSV (default for .csv, .txt and anything else)
+        raw = read_bytes_bounded(path, label=label, max_bytes=MAX_RECORDING_BYTES, error=RecordingError)
+        digest = hashlib.sha256(raw).hexdigest()
+        cols = _read_csv(raw, label, wanted, time_col)
+        del raw
+    lengths = {c: v.values.size for c, v in cols.items()}
+    if len(set(lengths.values())) > 1:
+        desc = ", ".join(f"{c!r} has {n}" for c, n in lengths.items())
+        raise RecordingError(f"{label}: columns have different lengths ({desc} samples); expected one "
+                             "value per sample in every column")
+    u = _check_values(cols[input_col].values, input_col, label)
+    y = _check_values(cols[output_col].values, output_col, label)
     if u.size < MIN_SAMPLES:
         raise RecordingError(f"{label}: only {u.size} samples, at least {MIN_SAMPLES} needed")
     columns = {"input": input_col, "output": output_col}
     if time_col in cols:
-        t = _numeric_column(cols, time_col, label)
+        tcol = cols[time_col]
+        t = _check_values(tcol.values, time_col, label)
         t0, dt_file = _check_time(t, label, time_col)
+        del t
         if dt is not None and abs(dt_file - dt) > JITTER_TOL * dt:
             raise RecordingError(
-                f"{label}: --dt {dt} s disagrees with the time column ({dt_file:.6g} s)"
+                f"{label}: --dt {dt} s disagrees with the time column {time_col!r} ({dt_file:.6g} s)"
             )
         dt_used = dt_file
         columns["time"] = time_col
+        columns.update(tcol.meta)
     else:
         if dt is None:
             raise RecordingError(
@@ -290,18 +582,39 @@ def load_recording(
         dt=dt_used,
         t0=t0,
         path=str(path),
-        sha256=_sha256(path),
+        sha256=digest,
         columns=columns,
     )
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _array_column(raw, name: str, label: str) -> np.ndarray:
+    arr = np.asarray(raw)
+    if arr.dtype.kind == "b":
+        raise RecordingError(f"{label}: {name!r} is boolean, expected numbers")
+    if arr.dtype.kind not in "fiu":
+        raise RecordingError(f"{label}: {name!r} has dtype {arr.dtype}, expected numbers")
+    if arr.ndim != 1:
+        raise RecordingError(f"{label}: {name!r} must be a 1-D array, got shape {arr.shape}")
+    return _check_values(np.array(arr, dtype=float), name, label)
 
 
 def recording_from_arrays(u, y, *, dt: float, name: str = "arrays", t0: float = 0.0) -> Recording:
     """Wrap in-memory arrays as a :class:`Recording` with the same checks as files."""
     label = f"recording '{name}'"
-    u = _numeric_column({"u": u}, "u", label)
-    y = _numeric_column({"y": y}, "y", label)
+    u = _array_column(u, "u", label)
+    y = _array_column(y, "y", label)
     if u.shape != y.shape:
-        raise RecordingError(f"{label}: input has {u.size} samples, output {y.size}")
-    if not dt > 0:
-        raise RecordingError(f"{label}: sample time must be > 0 s, got {dt}")
+        raise RecordingError(f"{label}: input has {u.size} samples, output {y.size}; expected equal "
+                             "lengths")
+    if isinstance(dt, bool) or not (np.isfinite(dt) and dt > 0):
+        raise RecordingError(f"{label}: sample time must be a finite number > 0 s, got {dt!r}")
     return Recording(name=name, u=u, y=y, dt=float(dt), t0=t0)
+

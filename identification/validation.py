@@ -66,38 +66,29 @@ def simulate_arx(model: ArxModel, u, *, y_init=None) -> np.ndarray:
 def predict_arx(model: ArxModel, u, y, *, steps: int = 1) -> np.ndarray:
     """``steps``-ahead predictions ŷ(k | k − steps) using measured outputs up to k − steps.
 
+    The ARX predictor (Ljung, *System Identification*, 2nd ed., sec. 3.2) with noise model
+    ``H = 1/A``: ``ŷ(k|k−s) = H̄_s(q) (B(q) u(k−nk) + c) + (1 − H̄_s(q) A(q)) y(k)``, where
+    ``H̄_s`` holds the first ``s`` impulse-response coefficients of ``1/A``. Both filters are
+    FIR (``1 − H̄_s A`` starts at lag s), so the cost is two filter passes at any horizon.
     The first ``na + steps − 1`` samples (no full history) are returned as measured.
     """
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
-    x = _forced(model, u)
-    na = model.na
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
-    # preds[j](k) = prediction of y(k - steps + j) from data up to k - steps, j = 1..steps
-    preds: list[np.ndarray] = []
-    for j in range(1, steps + 1):
-        acc = _delay(x, steps - j)  # x(k - steps + j)
-        for i in range(1, na + 1):
-            src = j - i
-            # y(k - steps + j - i): measured when it lies at or before k - steps
-            term = _delay(y, steps - src) if src <= 0 else preds[src - 1]
-            acc = acc - model.a[i - 1] * term
-        preds.append(acc)
-    yhat = preds[-1]
+    x = _forced(model, u)
+    na = model.na
+    impulse = np.zeros(steps)
+    impulse[0] = 1.0
+    hbar = lfilter([1.0], model.A_poly, impulse)
+    F = -np.convolve(hbar, model.A_poly)
+    F[0] += 1.0
+    F[:steps] = 0.0  # exactly zero: 1 − H̄_s A = O(q^-s)
+    with np.errstate(over="ignore", invalid="ignore"):
+        yhat = lfilter(hbar, [1.0], x) + lfilter(F, [1.0], y)
     start = na + steps - 1
-    yhat = yhat.copy()
     yhat[:start] = y[:start]
     return yhat
-
-
-def _delay(x: np.ndarray, shift: int) -> np.ndarray:
-    """``x(k − shift)`` with zeros before the start of the record."""
-    if shift == 0:
-        return x
-    if shift >= x.size:
-        return np.zeros_like(x)
-    return np.concatenate([np.zeros(shift), x[:-shift]])
 
 
 def fit_percent(y, yhat) -> float:
@@ -150,7 +141,8 @@ def _xcorr(a, b, max_lag):
     out = np.empty(2 * max_lag + 1)
     for i, lag in enumerate(range(-max_lag, max_lag + 1)):
         out[i] = a[lag:] @ b[: n - lag] if lag >= 0 else a[: n + lag] @ b[-lag:]
-    return out / np.sqrt((a @ a) * (b @ b))
+    den = np.sqrt((a @ a) * (b @ b))
+    return out / den if den > 0 else np.zeros_like(out)  # zero residuals: nothing correlates
 
 
 def _within_band(r: np.ndarray, bound: float) -> bool:
