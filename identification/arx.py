@@ -29,13 +29,18 @@ With ``Φ_s = Φ D⁻¹`` (unit-norm columns, ``D`` the column norms) and its si
   :class:`~identification.errors.IdentificationError` is raised, naming the regressors of the
   null direction (an input that is not persistently exciting of order nb when the input lags
   alone are dependent).
-* *determination ratio* ``ρ = (σ / s_p) / ‖D θ‖``: the standard error of the scaled estimate
-  ``D θ`` along its least-determined direction (σ the residual standard deviation) relative to
-  the size of the scaled estimate. ``ρ ≥ 1`` (:data:`DETERMINATION_LIMIT`) means the data
-  leave a parameter combination as uncertain as the whole parameter vector: the estimate is
-  well posed numerically but *not determined by the data* (the input does not excite those
-  lags against the noise). The fit is returned with ``determination = ρ`` (the caller warns),
-  and the order search never selects such a structure.
+* *determination ratio* ``ρ``: write the scaled estimate ``D θ`` in the right singular
+  vectors, components ``c_i``, standard errors ``σ / s_i`` (σ the residual standard deviation).
+  A direction is *not determined* when its component is not significant (``|c_i| s_i / σ <``
+  :data:`DETERMINATION_Z`) and its standard error is at least the size of the better-determined
+  part of the estimate (``σ / s_i ≥ ‖(c_1 … c_{i−1})‖``): the data then cannot tell that
+  parameter combination from zero nor bound it by the rest of the model. ``ρ`` is the largest
+  ``(σ / s_i) / ‖(c_1 … c_{i−1})‖`` over the insignificant directions (0 when there are none);
+  ``ρ ≥ 1`` (:data:`DETERMINATION_LIMIT`) means the estimate is well posed numerically but *not
+  determined by the data* (typically an input that does not excite the lags against the noise).
+  A coefficient that is truly zero (the thesis's ``b2 = 0``) is determined: its direction is
+  well excited, its standard error small. The fit is returned with ``determination = ρ`` (the
+  caller warns), and the order search never selects such a structure.
 
 Speed of the order search
 -------------------------
@@ -57,13 +62,16 @@ import numpy as np
 from .errors import DimensionError, IdentificationError
 
 __all__ = ["ArxModel", "LaggedProducts", "QRProducts", "fit_arx", "fit_arx_iv", "qr_factor",
-           "ESTIMATORS", "DETERMINATION_LIMIT", "CHUNK_ROWS", "GRAM_RTOL"]
+           "ESTIMATORS", "DETERMINATION_LIMIT", "DETERMINATION_Z", "CHUNK_ROWS", "GRAM_RTOL"]
 
 #: ARX estimators: least squares, and instrumental variables (consistent under output noise).
 ESTIMATORS = ("ls", "iv")
 
 #: Determination ratio ρ (module docstring) at or above which an estimate is "not determined".
 DETERMINATION_LIMIT = 1.0
+#: Significance (in standard errors) of a singular-direction component above which the
+#: direction counts as determined whatever its uncertainty.
+DETERMINATION_Z = 3.0
 #: Rows per block of the blocked QR (a block is CHUNK_ROWS × p floats: 64 KiB per column).
 CHUNK_ROWS = 8192
 #: Smallest relative eigenvalue of a scaled Gram block for which the Gram (normal-equation)
@@ -255,6 +263,34 @@ def qr_factor(u, y, cols, *, k0: int, chunk: int = CHUNK_ROWS) -> np.ndarray:
     return R
 
 
+def determination_ratio(theta_s: np.ndarray, s: np.ndarray, vt: np.ndarray, sigma: float) -> float:
+    """Determination ratio ρ (module docstring) of a scaled estimate.
+
+    Parameters
+    ----------
+    theta_s : ndarray, shape (p,)
+        Scaled estimate ``D θ``.
+    s : ndarray, shape (p,)
+        Singular values of the scaled regressor, descending.
+    vt : ndarray, shape (p, p)
+        Right singular vectors (rows), in the order of ``s``.
+    sigma : float
+        Residual standard deviation.
+    """
+    if sigma == 0 or s.size == 0:
+        return 0.0
+    c = vt @ theta_s
+    se = sigma / s
+    z = np.abs(c) / se
+    rest = np.sqrt(np.concatenate([[0.0], np.cumsum(c[:-1] ** 2)]))
+    weak = z < DETERMINATION_Z
+    if not weak.any():
+        return 0.0
+    with np.errstate(divide="ignore"):
+        r = np.where(rest[weak] > 0, se[weak] / np.where(rest[weak] > 0, rest[weak], 1.0), np.inf)
+    return float(np.max(r))
+
+
 def _solve_factor(R: np.ndarray, n_eq: int) -> tuple[Solution, np.ndarray]:
     """Solution from the triangular factor of ``[Φ, y]`` (``P = R.shape[0] − 1`` parameters).
 
@@ -275,8 +311,7 @@ def _solve_factor(R: np.ndarray, n_eq: int) -> tuple[Solution, np.ndarray]:
     theta = solve_triangular(Rp, R[:p, p], check_finite=False)
     loss = float(R[p, p] ** 2)
     sigma = np.sqrt(loss / max(n_eq - p, 1))
-    scale = np.linalg.norm(d * theta)
-    rho = 0.0 if sigma == 0 else (float(sigma / (s[-1] * scale)) if scale > 0 else np.inf)
+    rho = determination_ratio(d * theta, s, vt, sigma)
     return Solution(theta, loss, rho, float(s[0] / s[-1]), s), vt
 
 
@@ -435,7 +470,7 @@ class LaggedProducts:
             return None
         Rs = R / np.outer(d, d)
         gs = g / d
-        ev = np.linalg.eigvalsh(Rs)
+        ev, V = np.linalg.eigh(Rs)
         if not ev[0] > GRAM_RTOL * ev[-1]:
             return None
         try:
@@ -448,9 +483,8 @@ class LaggedProducts:
         loss = max(float(yy - 2 * theta @ g + theta @ R @ theta), 0.0)
         p = cols.size
         sigma = np.sqrt(loss / max(self.n_eq - p, 1))
-        scale = np.linalg.norm(d * theta)
         s = np.sqrt(ev[::-1])
-        rho = 0.0 if sigma == 0 else (float(sigma / (s[-1] * scale)) if scale > 0 else np.inf)
+        rho = determination_ratio(d * theta, s, V[:, ::-1].T, sigma)
         theta = theta.copy()
         theta[:na] *= -1.0  # the Gram holds +y(k−i) columns: θ_y = −a
         return Solution(theta, loss, rho, float(s[0] / s[-1]), s)

@@ -383,8 +383,8 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
     if not model.determined:
         notes.append(
             f"the ARX estimate (na={model.na}, nb={model.nb}, nk={model.nk}) is not determined by the "
-            f"data: along its least-determined parameter direction the standard error is "
-            f"{model.determination:.2g} times the size of the parameter vector (the input does not "
+            f"data: a parameter combination is neither significantly non-zero nor bounded by the rest "
+            f"of the estimate (determination ratio {model.determination:.2g} >= 1; the input does not "
             "excite these lags against the noise); lower the orders or use a richer input")
     est = validate_model(model, u, y, steps=prediction_steps)
     val = None if val_data is None else validate_model(model, *val_data, steps=prediction_steps)

@@ -259,10 +259,11 @@ def check_grid(n_samples: int, *, na_max: int, nb_max: int, nk_max: int, na_min:
                key_prefix: str = "identification.") -> None:
     """Refuse, before any work, an order-search grid that the data or the budget cannot carry.
 
-    Checks, in order: integer bounds within the supported ranges (:data:`MAX_NA`,
-    :data:`MAX_NB`, :data:`MAX_NK`), a non-empty grid, at least
-    :data:`MIN_EQUATIONS_PER_PARAMETER` equations per parameter of the largest structure, and
-    the estimated work (:func:`search_flops`) within :data:`MAX_SEARCH_FLOPS`.
+    Checks, in order: integer bounds, a non-empty grid, at least
+    :data:`MIN_EQUATIONS_PER_PARAMETER` equations per parameter of the largest structure, the
+    estimated work (:func:`search_flops`) within :data:`MAX_SEARCH_FLOPS`, and the bounds within
+    the supported ranges (:data:`MAX_NA`, :data:`MAX_NB`, :data:`MAX_NK`). Costs O(1): nothing
+    is computed from the data.
 
     Raises
     ------
@@ -274,13 +275,10 @@ def check_grid(n_samples: int, *, na_max: int, nb_max: int, nk_max: int, na_min:
     for key, v in vals.items():
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
             raise ConfigError(f"{key_prefix}{key}: expected an integer, got {v!r}")
-    limits = {"na_max": (0, MAX_NA), "nb_max": (1, MAX_NB), "nk_max": (0, MAX_NK),
-              "na_min": (0, MAX_NA), "nb_min": (1, MAX_NB), "nk_min": (0, MAX_NK)}
-    for key, (lo, hi) in limits.items():
-        v = vals[key]
-        if not lo <= v <= hi:
-            raise ConfigError(f"{key_prefix}{key} = {v}: expected an integer in {lo}..{hi} "
-                              "(the supported range of the order search)")
+    for key, lo in (("na_min", 0), ("na_max", 0), ("nb_min", 1), ("nb_max", 1), ("nk_min", 0),
+                    ("nk_max", 0)):
+        if vals[key] < lo:
+            raise ConfigError(f"{key_prefix}{key} = {vals[key]}: expected an integer >= {lo}")
     if na_min > na_max or nb_min > nb_max or nk_min > nk_max:
         raise ConfigError(
             f"{key_prefix}na/nb/nk bounds give an empty order grid: na {na_min}..{na_max}, "
@@ -305,6 +303,13 @@ def check_grid(n_samples: int, *, na_max: int, nb_max: int, nk_max: int, na_min:
             f"parameters needs about {flops:.1e} floating-point operations per recording, more "
             f"than the {MAX_SEARCH_FLOPS:.0e} budget; lower {key_prefix}na_max / nb_max / nk_max "
             "or fix the orders (na, nb, nk)")
+    limits = {"na_max": (0, MAX_NA), "nb_max": (1, MAX_NB), "nk_max": (0, MAX_NK),
+              "na_min": (0, MAX_NA), "nb_min": (1, MAX_NB), "nk_min": (0, MAX_NK)}
+    for key, (lo, hi) in limits.items():
+        v = vals[key]
+        if not lo <= v <= hi:
+            raise ConfigError(f"{key_prefix}{key} = {v}: expected an integer in {lo}..{hi} "
+                              "(the supported range of the order search)")
 
 
 def check_orders(n_samples: int, *, na, nb, nk, offset: bool = True, label: str = "data",
