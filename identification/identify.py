@@ -313,7 +313,7 @@ def identify(
     DesignerError
         Every error names the recording (file) and the key or column involved.
     """
-    label = f"recording '{recording.name}'"
+    label = recording.label
     try:
         return _identify(recording, na=na, nb=nb, nk=nk, operating_point=operating_point,
                          estimator=estimator, criterion=criterion, na_max=na_max, nb_max=nb_max,

@@ -293,85 +293,88 @@ def _read_csv(raw: bytes, label: str, wanted: list[str], time_col: str | None):
     if missing:
         have = ", ".join(repr(c) for c in names[:12])
         raise RecordingError(f"{label}: missing column {missing[0]!r} (columns present: {have})")
-    data = pa.py_buffer(raw).slice(start)
     if not raw[start:].strip():
         raise RecordingError(f"{label}: header only, no data rows")
+    data = pa.py_buffer(raw).slice(start)
     use = list(wanted) + ([time_col] if time_col in cols_present and time_col not in wanted else [])
 
-    def read(types):
+    def read(include, types):
         return pcsv.read_csv(
             pa.BufferReader(data),
             read_options=pcsv.ReadOptions(column_names=names, use_threads=True),
             parse_options=pcsv.ParseOptions(delimiter=sep),
-            convert_options=pcsv.ConvertOptions(include_columns=use, column_types=types,
+            convert_options=pcsv.ConvertOptions(include_columns=include, column_types=types,
                                                  strings_can_be_null=False))
 
-    types = {c: pa.float64() for c in use}
-    try:
-        table = read(types)
+    try:  # fast path: every used column typed float64 in one pass
+        table = read(use, {c: pa.float64() for c in use})
+        return {c: _arrow_numeric(table.column(c), c, label, time=c == time_col) for c in use}
     except pa.ArrowInvalid as exc:
-        table = _csv_error(exc, read, types, names, use, time_col, raw[start:], sep, label)
-    out = {}
-    for c in use:
-        col = _arrow_numeric(table.column(c), c, label, time=c == time_col)
-        out[c] = col
-    return out
-
-
-def _csv_error(exc, read, types, names, use, time_col, data: bytes, sep, label):
-    """Turn a pyarrow CSV error into one line (or retry a date-time time column)."""
-    import pyarrow as pa
-
-    msg = str(exc)
+        msg = str(exc)
     if "Expected" in msg and "columns" in msg:
-        hit = _ragged_line(data, sep, len(names))
+        hit = _ragged_line(raw[start:], sep, len(names))
         if hit:
             raise RecordingError(f"{label}: ragged row: data row {hit[0]} has {hit[1]} fields, the "
-                                 f"header has {len(names)}; expected the same number in every row") \
-                from None
-        raise RecordingError(f"{label}: ragged or malformed CSV rows ({msg.splitlines()[0]})") from None
-    m = re.search(r"column #(\d+)", msg)
-    if not m:
-        raise RecordingError(f"{label}: cannot parse as CSV ({msg.splitlines()[0][:120]})") from None
-    name = names[int(m.group(1))]
-    if name == time_col:
+                                 f"header has {len(names)}; expected the same number in every row")
+        raise RecordingError(f"{label}: ragged or malformed CSV rows ({msg.splitlines()[0][:120]})")
+    if "column #" not in msg:
+        raise RecordingError(f"{label}: cannot parse as CSV ({msg.splitlines()[0][:120]})")
+    # slow path (errors and date-time columns): one column at a time
+    return {c: _csv_column(read, c, label, time=c == time_col) for c in use}
+
+
+def _csv_column(read, name: str, label: str, *, time: bool) -> _Column:
+    import pyarrow as pa
+
+    try:
+        return _arrow_numeric(read([name], {name: pa.float64()}).column(name), name, label, time=time)
+    except pa.ArrowInvalid:
+        pass
+    strings = read([name], {name: pa.string()}).column(name)
+    vals = strings.to_pylist()
+    first = next((v for v in vals if v is not None), "")
+    if time and not _NUMBER.match(first):
         for ttype in (pa.timestamp("ns"), pa.timestamp("ns", tz="UTC")):
             try:
-                return read({**types, name: ttype})
-            except pa.ArrowInvalid as exc2:
-                m2 = re.search(r"column #(\d+)", str(exc2))
-                if m2 and names[int(m2.group(1))] != name:
-                    return _csv_error(exc2, read, {**types, name: ttype}, names, use, None, data, sep,
-                                      label)
-        table = read({**types, name: pa.string()})
-        return _text_time(table, name, names, use, read, types, data, sep, label)
-    table = read({**types, name: pa.string()})
-    vals = table.column(name).to_pylist()
+                return _arrow_numeric(read([name], {name: ttype}).column(name), name, label, time=True)
+            except pa.ArrowInvalid:
+                pass
+        return _text_time(vals, name, label)
     for i, v in enumerate(vals):
         if v is not None and not _NUMBER.match(v):
-            raise RecordingError(f"{label}: column {name!r} row {i + 1}: expected a number, got "
-                                 f"{v[:20]!r}") from None
-    raise RecordingError(f"{label}: column {name!r}: expected numbers ({msg.splitlines()[0][:120]})") \
-        from None
+            what = "time column" if time else "column"
+            raise RecordingError(f"{label}: {what} {name!r} row {i + 1}: expected a number, got "
+                                 f"{v[:20]!r}")
+    raise RecordingError(f"{label}: column {name!r}: expected numbers")
 
 
-def _text_time(table, name, names, use, read, types, data, sep, label):
-    """A CSV time column of text: ISO 8601 durations (``0 days 00:00:01.5``, ``00:00:01.5``)."""
+def _text_time(vals: list, name: str, label: str) -> _Column:
+    """A CSV time column of text: ISO 8601 date-times pyarrow did not take, or durations
+    (``0 days 00:00:01.5``, ``00:00:01.5``); the first unreadable row is reported."""
     import pandas as pd
     import pyarrow as pa
 
-    s = table.column(name).to_pandas()
-    try:
-        td = pd.to_timedelta(s)
-    except (ValueError, TypeError):
-        bad = next((v for v in s if not _looks_like_time(v)), s.iloc[0] if len(s) else "")
-        row = int(np.flatnonzero(s.to_numpy() == bad)[0]) + 1 if len(s) else 1
-        raise RecordingError(
-            f"{label}: time column {name!r} row {row}: expected seconds, an ISO 8601 date-time "
-            f"(2024-01-01T00:00:00.5) or a duration (00:00:01.5), got {str(bad)[:30]!r}") from None
-    secs = td.to_numpy(dtype="timedelta64[ns]").astype(np.int64)
-    out = table.drop([name]).append_column(name, pa.array(secs, type=pa.duration("ns")))
-    return out
+    s = pd.Series(vals, dtype=object)
+    first = s.iloc[0]
+    as_dt = pd.to_datetime(pd.Series([first]), errors="coerce", format="ISO8601", utc=True)
+    if not as_dt.isna().iloc[0] and not _looks_like_time(first):
+        parsed = pd.to_datetime(s, errors="coerce", format="ISO8601", utc=True)
+        kind = "an ISO 8601 date-time like row 1"
+        to_arrow = pa.timestamp("ns", tz="UTC")
+    else:
+        parsed = pd.to_timedelta(s, errors="coerce")
+        kind = "seconds, an ISO 8601 date-time (2024-01-01T00:00:00.5) or a duration (00:00:01.5)"
+        to_arrow = pa.duration("ns")
+    bad = parsed.isna().to_numpy()
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise RecordingError(f"{label}: time column {name!r} row {row + 1}: expected {kind}, got "
+                             f"{str(vals[row])[:30]!r}")
+    if to_arrow == pa.duration("ns"):
+        ints = parsed.to_numpy("timedelta64[ns]").view(np.int64)
+    else:
+        ints = parsed.dt.tz_localize(None).to_numpy("datetime64[ns]").view(np.int64)
+    return _temporal_seconds(pa.array(ints, type=pa.int64()).cast(to_arrow), name, label)
 
 
 def _looks_like_time(v) -> bool:

@@ -207,3 +207,185 @@ def test_heat_exchanger_cli_real_data(tmp_path, capsys):
     m = json.loads((tmp_path / "models.json").read_text())["models"][0]
     assert m["order_selection"]["criterion"] == "bic"
     assert m["fit"]["simulation_percent"] > 50
+
+
+# ---------------------------------------------------------------------------------------
+# recordings read as meant (issue 11.3), bounded inputs and error lines that name the column
+# ---------------------------------------------------------------------------------------
+import os  # noqa: E402
+
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+
+N_ROWS = 200
+K = np.arange(N_ROWS)
+U = np.sin(0.7 * K) + np.cos(2.3 * K)
+Y = 0.2 * K
+T0 = pd.Timestamp("2024-01-01 08:00:00")
+
+
+def _csv(tmp_path, name, header, rows):
+    f = tmp_path / name
+    f.write_text(header + "\n" + "\n".join(rows) + "\n")
+    return f
+
+
+@pytest.mark.parametrize(
+    "time_values",
+    [
+        pd.Series(T0 + pd.to_timedelta(0.1 * K, unit="s")),  # timestamp[ns]
+        pd.Series(T0 + pd.to_timedelta(0.1 * K, unit="s")).dt.tz_localize("Europe/Berlin"),
+        pd.Series(pd.to_timedelta(0.1 * K, unit="s")),  # duration[ns]
+    ],
+    ids=["datetime", "datetime_tz", "timedelta"],
+)
+def test_parquet_datetime_and_timedelta_time_columns_are_seconds(tmp_path, time_values):
+    # issue 11: read as nanoseconds (dt = 5e7 s in models.json); now 0.1 s
+    f = tmp_path / "t.parquet"
+    pd.DataFrame({"time": time_values, "u": U, "y": Y}).to_parquet(f)
+    rec = load_recording(f)
+    assert rec.dt == pytest.approx(0.1, rel=1e-12)
+    assert rec.n_samples == N_ROWS
+
+
+@pytest.mark.parametrize(
+    ("stamp", "dt"),
+    [(lambda i: (T0 + pd.Timedelta(seconds=0.5 * i)).isoformat(), 0.5),  # ISO 8601 date-times
+     (lambda i: (T0 + pd.Timedelta(seconds=0.5 * i)).isoformat() + "+02:00", 0.5),
+     (lambda i: str(pd.Timedelta(seconds=0.25 * i)), 0.25),  # pandas' '0 days 00:00:00.250000'
+     (lambda i: f"00:{i // 60:02d}:{i % 60:02d}", 1.0)],  # hh:mm:ss durations
+    ids=["iso", "iso_offset", "pandas_timedelta", "hms"],
+)
+def test_csv_iso_time_strings_are_seconds(tmp_path, stamp, dt):
+    f = _csv(tmp_path, "iso.csv", "time,u,y", [f"{stamp(i)},{U[i]},{Y[i]}" for i in range(N_ROWS)])
+    rec = load_recording(f)
+    assert rec.dt == pytest.approx(dt, rel=1e-12)
+
+
+def test_csv_unreadable_time_text_is_refused_naming_row(tmp_path):
+    rows = [f"{(T0 + pd.Timedelta(seconds=i)).isoformat() if i != 5 else 'noon'},{U[i]},{Y[i]}"
+            for i in range(N_ROWS)]
+    f = _csv(tmp_path, "when.csv", "time,u,y", rows)
+    with pytest.raises(RecordingError, match=r"when\.csv.*time column 'time' row 6.*'noon'"):
+        load_recording(f)
+
+
+def test_mat_column_lengths_are_checked(tmp_path):
+    # issue 11: a 100-sample time beside 6000-sample u/y was accepted
+    f = tmp_path / "short_time.mat"
+    scipy.io.savemat(f, {"time": 0.1 * np.arange(100), "u": np.tile(U, 30), "y": np.tile(Y, 30)})
+    with pytest.raises(RecordingError, match=r"short_time\.mat.*'time' has 100.*different lengths|"
+                                             r"short_time\.mat.*different lengths.*'time' has 100"):
+        load_recording(f)
+    g = tmp_path / "uy.mat"
+    scipy.io.savemat(g, {"u": U, "y": Y[:150]})
+    with pytest.raises(RecordingError, match=r"'u' has 200, 'y' has 150"):
+        load_recording(g, dt=0.1)
+
+
+def test_bom_csv_keeps_its_time_column(tmp_path):
+    f = tmp_path / "bom.csv"
+    f.write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
+    rec = load_recording(f)
+    assert rec.columns["time"] == "time" and rec.dt == pytest.approx(0.1)
+
+
+def test_comment_lines_and_semicolon_separator_with_spaces(tmp_path):
+    rows = [f" {0.1 * i:.1f} ; {U[i]} ; {Y[i]}" + ("\n# a note" if i == 50 else "") for i in range(N_ROWS)]
+    f = _csv(tmp_path, "semi.csv", "# exported by a logger\ntime ; u ; y", rows)
+    rec = load_recording(f)
+    assert rec.n_samples == N_ROWS and rec.dt == pytest.approx(0.1)
+    assert_allclose(rec.u, U)
+
+
+BAD_READS = {
+    "dup.csv": (("time,y,y", [f"{0.1 * i:.1f},{U[i]},{Y[i]}" for i in range(N_ROWS)]),
+                r"duplicate column name 'y' \(columns 2 and 3\)"),
+    "underscore.csv": (("time,u,y", [f"{0.1 * i:.1f},{'1_000' if i == 3 else U[i]},{Y[i]}"
+                                      for i in range(N_ROWS)]),
+                       r"column 'u' row 4: expected a number, got '1_000'"),
+    "hex.csv": (("time,u,y", [f"{0.1 * i:.1f},{U[i]},{'0x10' if i == 8 else Y[i]}" for i in range(N_ROWS)]),
+                r"column 'y' row 9: expected a number, got '0x10'"),
+    "huge.csv": (("time,u,y", [f"{0.1 * i:.1f},{'1e300' if i == 3 else U[i]},{Y[i]}" for i in range(N_ROWS)]),
+                 r"column 'u' holds values up to 1e\+300 \(first at row 4\)"),
+    "tiny.csv": (("time,u,y", [f"{0.1 * i:.1f},{U[i]},{1e-120 * i}" for i in range(N_ROWS)]),
+                 r"column 'y' varies by only"),
+}
+
+
+@pytest.mark.parametrize("fname", sorted(BAD_READS))
+def test_data_not_read_as_meant_exit_2_naming_file_and_column(tmp_path, capsys, fname):
+    (header, rows), pattern = BAD_READS[fname]
+    f = _csv(tmp_path, fname, header, rows)
+    code, _, err = _run(capsys, "identify", str(f), "--out", str(tmp_path / "o"), "--na", "1", "--nb", "1",
+                        "--nk", "0")
+    assert code == 2, err
+    line = err.strip().splitlines()
+    assert len(line) == 1 and fname in line[0], err
+    import re
+
+    assert re.search(pattern, line[0]), line[0]
+
+
+@pytest.mark.parametrize(
+    ("column", "expected"),
+    [(pa.array(U > 0), "is boolean"),
+     (pa.array([str(v).encode() for v in U], pa.binary()), "holds bytes"),
+     (pa.array([str(v) for v in U]), "holds text")],
+    ids=["bool", "bytes", "string"],
+)
+def test_parquet_non_numeric_columns_are_refused(tmp_path, column, expected):
+    f = tmp_path / "typed.parquet"
+    pq.write_table(pa.table({"time": 0.1 * K, "u": column, "y": Y}), f)
+    with pytest.raises(RecordingError, match=rf"typed\.parquet.*column 'u' {expected}.*expected a numeric"):
+        load_recording(f)
+
+
+def test_parquet_reads_only_the_used_columns(tmp_path):
+    # an unused text column does not matter; integer columns are numbers
+    f = tmp_path / "extra.parquet"
+    pq.write_table(pa.table({"time": 0.1 * K, "u": (100 * U).astype(np.int64), "y": Y,
+                             "note": ["x"] * N_ROWS}), f)
+    rec = load_recording(f)
+    assert_allclose(rec.u, (100 * U).astype(np.int64))
+
+
+def test_directory_fifo_device_refused_at_once_with_what_it_is(tmp_path, capsys):
+    d = tmp_path / "adir.csv"
+    d.mkdir()
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    for path, kind in ((d, "a directory"), (fifo, "a FIFO"), ("/dev/zero", "a device")):
+        code, _, err = _run(capsys, "identify", str(path), "--out", str(tmp_path / "o"))
+        assert code == 2 and kind in err and "expected a regular file" in err, err
+
+
+def test_recording_size_is_bounded(tmp_path, monkeypatch):
+    import identification.recording as recording
+
+    f = tmp_path / "big.csv"
+    f.write_text(GOOD)
+    monkeypatch.setattr(recording, "MAX_RECORDING_BYTES", 100)
+    with pytest.raises(RecordingError, match=r"big\.csv.*larger than the 100-byte limit"):
+        load_recording(f)
+
+
+def test_order_grid_too_large_exit_2_names_key_and_estimate(tmp_path, capsys):
+    # issue 11: identification.na_max = 200 ran for more than 5 minutes
+    code, _, err = _run(capsys, "identify", str(PLATFORM_DATA / "symmetric.csv"), "--out", str(tmp_path),
+                        "--na-max", "200")
+    assert code == 2
+    assert "identification.na_max = 200" in err and "floating-point operations" in err
+    assert not (tmp_path / "models.json").exists()
+
+
+def test_identification_errors_name_the_file_and_column(tmp_path, capsys):
+    # a sine input cannot support nb = 4: the line names the file and the input column
+    k = np.arange(400)
+    f = tmp_path / "sine.csv"
+    pd.DataFrame({"time": 0.1 * k, "volts": np.sin(0.3 * k), "deg": np.cumsum(np.sin(0.3 * k)) * 0.1}).to_csv(
+        f, index=False)
+    code, _, err = _run(capsys, "identify", str(f), "--out", str(tmp_path / "o"), "--input-col", "volts",
+                        "--output-col", "deg", "--na", "2", "--nb", "4", "--nk", "0")
+    assert code == 2
+    assert "recording 'sine.csv'" in err and "'volts'" in err and "persistently exciting" in err
