@@ -389,3 +389,24 @@ def test_identification_errors_name_the_file_and_column(tmp_path, capsys):
                         "--output-col", "deg", "--na", "2", "--nb", "4", "--nk", "0")
     assert code == 2
     assert "recording 'sine.csv'" in err and "'volts'" in err and "persistently exciting" in err
+
+
+def test_identify_several_recordings_writes_common_order_and_model_checks(tmp_path, capsys):
+    out = tmp_path / "o"
+    paths = [str(PLATFORM_DATA / f"{n}.csv") for n in ("no_payload", "symmetric", "asymmetric")]
+    code, stdout, err = _run(capsys, "identify", *paths, "--out", str(out), "--na-max", "5", "--nb-max", "4",
+                             "--nk-max", "2")
+    assert code == 0, err
+    doc = json.loads((out / "models.json").read_text())  # validated against the schema on write
+    assert doc["order_selection"]["selected"] == {"na": 3, "nb": 2, "nk": 0}
+    assert len(doc["order_selection"]["candidates"]) > 1
+    for m in doc["models"]:
+        assert (m["arx"]["na"], m["arx"]["nb"], m["arx"]["nk"]) == (3, 2, 0)
+        assert m["delay_samples"] == 0 and m["dead_time_s"] == 0 and m["feedthrough"] is True
+        assert m["delay_free"]["method"] == "zoh_inverse"
+        assert set(m["ranges"]) == {"u_min", "u_max", "y_min", "y_max"}
+        assert m["noise_std"] > 0
+        assert {"u0", "y0", "rule"} <= set(m["operating_point"])
+        for key in ("mag_db_lo", "mag_db_hi", "phase_deg_lo", "phase_deg_hi"):
+            assert len(m["bode"][key]) == len(m["bode"]["w"])
+        assert len(m["spectral"]["coherence"]) == len(m["spectral"]["w"])
