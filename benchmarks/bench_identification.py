@@ -1,10 +1,12 @@
-"""ARX fit and order-search speed against a plain numpy baseline measured in the same run.
+"""ARX fit and order-search speed and accuracy against a plain numpy baseline measured in the same run.
 
-Targets (issue 2), on 10^6 samples:
-* ``fit_arx`` (3, 2, 0) in at most 0.5x the time of ``numpy.column_stack`` + ``numpy.linalg.lstsq``;
-* ``select_order`` over na, nb in 1..10, nk in 0..3 (400 structures) in at most 10x that baseline.
+Targets (issue 2, issue 8.3), on 10^6 samples:
+* ``fit_arx`` (3, 2, 0), a blocked Householder QR, in at most 0.5x the time of ``numpy.column_stack`` +
+  ``numpy.linalg.lstsq``, and equal to it to 1e-10 relative;
+* ``select_order`` over na, nb in 1..10, nk in 0..3 (400 structures: Gram scores, leaders re-scored by QR)
+  in at most 10x that baseline.
 
-Run: ``python benchmarks/bench_identification.py [N]``.
+Run: ``python benchmarks/bench_identification.py [N]`` (e.g. 10000000 for a long record).
 """
 
 import sys
@@ -40,12 +42,15 @@ def main(n=1_000_000):
     y = lfilter([-0.0246, 0.01], [1.0, *a], u) + lfilter([1.0], [1.0, *a], 1e-3 * rng.standard_normal(n))
     ref = baseline(u, y)
     m = fit_arx(u, y, na=3, nb=2, nk=0, dt=0.05)
-    assert np.allclose(np.concatenate([m.a, m.b]), ref, rtol=1e-6), "fit_arx disagrees with the baseline"
+    rel = np.linalg.norm(np.concatenate([m.a, m.b]) - ref) / np.linalg.norm(ref)
+    assert rel < 1e-10, f"fit_arx disagrees with the baseline ({rel:.1e})"
     t_base = best_of(lambda: baseline(u, y))
     t_fit = best_of(lambda: fit_arx(u, y, na=3, nb=2, nk=0, dt=0.05))
     t_search = best_of(lambda: select_order(u, y, dt=0.05, na_max=10, nb_max=10, nk_max=3), repeat=3)
     s = select_order(u, y, dt=0.05, na_max=10, nb_max=10, nk_max=3)
     print(f"samples: {n}")
+    print(f"fit_arx vs lstsq, relative difference of the estimate: {rel:.1e}")
+    print(f"order search scoring: {s.scoring}")
     print(f"baseline column_stack + lstsq (3,2,0): {1e3 * t_base:8.1f} ms")
     print(f"fit_arx (3,2,0):                       {1e3 * t_fit:8.1f} ms   ratio {t_fit / t_base:5.2f}  (target <= 0.5)")
     print(f"select_order ({len(s.candidates)} structures):        {1e3 * t_search:8.1f} ms   ratio {t_search / t_base:5.2f}  (target <= 10)")

@@ -59,6 +59,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._blas import single_threaded
 from .errors import DimensionError, IdentificationError
 
 __all__ = ["ArxModel", "LaggedProducts", "QRProducts", "fit_arx", "fit_arx_iv", "qr_factor",
@@ -247,6 +248,11 @@ def qr_factor(u, y, cols, *, k0: int, chunk: int = CHUNK_ROWS) -> np.ndarray:
     buf = np.empty((chunk + P1, P1), order="F")
     R = np.zeros((P1, P1))
     have = 0  # rows of R carried into the next block (0 before the first block)
+    with single_threaded():
+        return _qr_blocks(u, y, cols, k0, chunk, buf, R, have, P1, N, dgeqrf)
+
+
+def _qr_blocks(u, y, cols, k0, chunk, buf, R, have, P1, N, dgeqrf):
     for start in range(k0, N, chunk):
         stop = min(start + chunk, N)
         m = stop - start
@@ -386,7 +392,7 @@ class LaggedProducts:
             )
         self._signals = [y, u]
         self._lags = [self.max_ylag, self.max_ulag]
-        with np.errstate(over="raise", invalid="raise"):
+        with np.errstate(over="raise", invalid="raise"), single_threaded():
             try:
                 self.G = self._build()
             except FloatingPointError:
@@ -632,6 +638,19 @@ def fit_arx(
                      rho=sol.determination, cond=sol.cond)
 
 
+def _iv_products(u, y, x, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ) -> None:
+    """Accumulate ZᵀΦ, Zᵀy, ZᵀZ over blocks of rows (in place)."""
+    for start in range(k0, N, CHUNK_ROWS):
+        stop = min(start + CHUNK_ROWS, N)
+        m = stop - start
+        F, Z = buf_phi[:m], buf_z[:m]
+        _fill(F, u, y, cols, start, stop)
+        _fill(Z, u, x, cols, start, stop)
+        ZtPhi += Z[:, :p].T @ F[:, :p]
+        Zty += Z[:, :p].T @ F[:, p]
+        ZtZ += Z[:, :p].T @ Z[:, :p]
+
+
 def fit_arx_iv(
     u,
     y,
@@ -683,15 +702,8 @@ def fit_arx_iv(
         ZtPhi = np.zeros((p, p))
         Zty = np.zeros(p)
         ZtZ = np.zeros((p, p))
-        for start in range(k0, N, CHUNK_ROWS):
-            stop = min(start + CHUNK_ROWS, N)
-            m = stop - start
-            F, Z = buf_phi[:m], buf_z[:m]
-            _fill(F, u, y, cols, start, stop)
-            _fill(Z, u, x, cols, start, stop)
-            ZtPhi += Z[:, :p].T @ F[:, :p]
-            Zty += Z[:, :p].T @ F[:, p]
-            ZtZ += Z[:, :p].T @ Z[:, :p]
+        with single_threaded():
+            _iv_products(u, y, x, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ)
         # equilibrate before solving (columns of very different scales)
         d = np.sqrt(np.abs(np.diag(ZtZ)))
         d = np.where(d > 0, d, 1.0)

@@ -251,6 +251,11 @@ def _bode(m: IdentifiedModel) -> dict:
             "continuous_phase_deg": np.degrees(np.unwrap(np.angle(g)))}
 
 
+def _t(rec: Recording, method: str):
+    """Sample times, only for the method that uses them (a long record's time is N floats)."""
+    return rec.time if method == "linear" else None
+
+
 def _bode_grid(rec: Recording) -> np.ndarray:
     nyq = np.pi / rec.dt
     lo = min(2 * np.pi / (rec.n_samples * rec.dt), 1e-3 * nyq)
@@ -338,14 +343,15 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
                           f"{estimator!r}")
     names = (recording.columns.get("input", "u"), recording.columns.get("output", "y"))
     notes: list[str] = []
-    op = estimate_operating_point(recording.time, recording.u, recording.y, method=operating_point)
+    op = estimate_operating_point(_t(recording, operating_point), recording.u, recording.y,
+                                  method=operating_point)
     offset = op.estimates_offset
     if all(fixed):
         check_orders(recording.n_samples, na=na, nb=nb, nk=nk, offset=offset, label=label)
     else:
         check_grid(recording.n_samples, na_max=na_max, nb_max=nb_max, nk_max=nk_max, offset=offset,
                    label=label)
-    u, y = op.remove(recording.time, recording.u, recording.y)
+    u, y = op.remove(_t(recording, op.method), recording.u, recording.y)
     val_data = None
     if validation is not None:
         if abs(validation.dt - recording.dt) > 1e-9 * recording.dt:
@@ -353,7 +359,7 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
                 f"validation recording '{validation.name}' has dt = {validation.dt} s, "
                 f"estimation recording '{recording.name}' has {recording.dt} s"
             )
-        val_data = op.remove(validation.time, validation.u, validation.y)
+        val_data = op.remove(_t(validation, op.method), validation.u, validation.y)
     search = order_search
     if all(fixed):
         model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=recording.dt, estimate_offset=offset,

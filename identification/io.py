@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from .errors import ConfigError, DesignerError
-from .identify import IdentifiedModel, identify
+from .identify import IdentifiedModel, _t, identify
 from .operating_point import estimate_operating_point
 from .order import check_grid, check_orders, select_common_order
 from .recording import load_recording
@@ -60,7 +60,7 @@ def identify_recordings(
         raise ConfigError(f"recordings must have distinct names, got {', '.join(map(repr, dupes))} twice")
     vals = [load_recording(p, **columns) for p in validation] if validation else [None] * len(recs)
     method = options.get("operating_point") or "offset"
-    ops = [estimate_operating_point(r.time, r.u, r.y, method=method) for r in recs]
+    ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset
     grid = {k: options[k] for k in ("na_max", "nb_max", "nk_max") if options.get(k) is not None}
     # bounded work: every recording is checked against the grid / orders before any fit
@@ -77,9 +77,9 @@ def identify_recordings(
     datasets = []
     val_sets = []
     for r, v, op in zip(recs, vals, ops, strict=True):
-        u, y = op.remove(r.time, r.u, r.y)
+        u, y = op.remove(_t(r, op.method), r.u, r.y)
         datasets.append((u, y, r.dt))
-        val_sets.append((None, None) if v is None else op.remove(v.time, v.u, v.y))
+        val_sets.append((None, None) if v is None else op.remove(_t(v, op.method), v.u, v.y))
     try:
         joint = select_common_order(
             datasets, labels=labels, criterion=criterion, estimate_offset=offset,

@@ -84,11 +84,16 @@ class OperatingPoint:
         return self.method == "offset"
 
     def remove(self, t, u, y) -> tuple[np.ndarray, np.ndarray]:
-        """Data with this operating point removed (validation data uses the stored values)."""
+        """Data with this operating point removed (validation data uses the stored values).
+
+        ``t`` (s) is used by ``"linear"`` only; the other methods accept ``t = None``.
+        """
         u = np.asarray(u, dtype=float)
         y = np.asarray(y, dtype=float)
         if self.method in ("none", "offset"):
             return u, y
+        if self.method == "mean":
+            return u - self.u0, y - self.y0
         tt = np.asarray(t, dtype=float) - self.t_ref
         return u - self.u0 - self.u_slope * tt, y - self.y0 - self.y_slope * tt
 
@@ -118,13 +123,13 @@ def estimate_operating_point(t, u, y, *, method: str = "offset") -> OperatingPoi
             f"operating point method must be one of {', '.join(OPERATING_POINT_METHODS)}, "
             f"got {method!r}"
         )
-    t = np.asarray(t, dtype=float)
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     if method == "none":
         return OperatingPoint("none")
     if method in ("mean", "offset"):
         return OperatingPoint(method, u0=float(u.mean()), y0=float(y.mean()))
+    t = np.asarray(t, dtype=float)
     t_ref = float(t.mean())
     tt = t - t_ref
     denom = float(tt @ tt)

@@ -227,13 +227,13 @@ def _temporal_seconds(col, name: str, label: str) -> _Column:
 # CSV
 # ---------------------------------------------------------------------------------------
 _COMMENT = re.compile(rb"(?m)^[ \t]*#[^\n]*(?:\n|$)")
+_NONSPACE = re.compile(rb"\S")
 _NUMBER = re.compile(r"^\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)\s*$",
                      re.IGNORECASE)
 
 
-def _split_header(raw: bytes, label: str):
-    """(names, separator, byte offset of the first data line)."""
-    pos = 0
+def _split_header(raw: bytes, label: str, pos: int = 0):
+    """(names, separator, byte offset of the first data line), the header starting at ``pos``."""
     n = len(raw)
     while pos < n:
         end = raw.find(b"\n", pos)
@@ -279,21 +279,21 @@ def _read_csv(raw: bytes, label: str, wanted: list[str], time_col: str | None):
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    if not raw.strip():
+    if not raw or raw.isspace():  # isspace stops at the first other byte: no copy
         raise RecordingError(f"{label}: file is empty (expected a header line and numeric rows)")
     if b"\x00" in raw[:4096]:
         raise RecordingError(f"{label}: binary data, expected a CSV text file")
-    if raw.startswith(b"\xef\xbb\xbf"):
-        raw = raw[3:]
-    if _COMMENT.search(raw):
-        raw = _COMMENT.sub(b"", raw)
-    names, sep, start = _split_header(raw, label)
+    bom = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
+    if b"#" in raw and _COMMENT.search(raw, bom):  # the substring test is a fast scan
+        raw = _COMMENT.sub(b"", raw[bom:])
+        bom = 0
+    names, sep, start = _split_header(raw, label, bom)
     cols_present = {nm: i for i, nm in enumerate(names)}
     missing = [w for w in wanted if w not in cols_present]
     if missing:
         have = ", ".join(repr(c) for c in names[:12])
         raise RecordingError(f"{label}: missing column {missing[0]!r} (columns present: {have})")
-    if not raw[start:].strip():
+    if _NONSPACE.search(raw, start) is None:
         raise RecordingError(f"{label}: header only, no data rows")
     data = pa.py_buffer(raw).slice(start)
     use = list(wanted) + ([time_col] if time_col in cols_present and time_col not in wanted else [])
@@ -312,7 +312,7 @@ def _read_csv(raw: bytes, label: str, wanted: list[str], time_col: str | None):
     except pa.ArrowInvalid as exc:
         msg = str(exc)
     if "Expected" in msg and "columns" in msg:
-        hit = _ragged_line(raw[start:], sep, len(names))
+        hit = _ragged_line(raw[start:], sep, len(names))  # error path only: the copy is fine
         if hit:
             raise RecordingError(f"{label}: ragged row: data row {hit[0]} has {hit[1]} fields, the "
                                  f"header has {len(names)}; expected the same number in every row")

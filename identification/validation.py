@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter, lfiltic
 
+from ._blas import single_threaded
 from .arx import ArxModel
 
 __all__ = [
@@ -29,9 +30,28 @@ CONFIDENCE_Z99 = 2.5758293035489004
 PREDICTION_STEPS = 10
 
 
+#: Samples per block of the blocked correlation sums (cache-sized).
+BLOCK = 8192
+
+
+def fir(b, x) -> np.ndarray:
+    """``Σ_i b_i x(k − i)`` with zeros before the record (``lfilter(b, [1], x)``), by shifted
+    in-place accumulation: O(N·len(b)) without the per-call copies of scipy's FIR path."""
+    b = np.asarray(b, dtype=float).ravel()
+    x = np.asarray(x, dtype=float)
+    out = np.zeros_like(x)
+    n = x.size
+    for i, bi in enumerate(b):
+        if bi != 0.0 and i < n:
+            out[i:] += bi * x[: n - i] if i else bi * x
+    return out
+
+
 def _forced(model: ArxModel, u) -> np.ndarray:
     """``B(q) u(k − nk) + c`` for every k (zero input before the record)."""
-    return lfilter(model.B_poly, [1.0], u) + model.offset
+    out = fir(model.B_poly, u)
+    out += model.offset
+    return out
 
 
 def simulate_arx(model: ArxModel, u, *, y_init=None) -> np.ndarray:
@@ -85,7 +105,8 @@ def predict_arx(model: ArxModel, u, y, *, steps: int = 1) -> np.ndarray:
     F[0] += 1.0
     F[:steps] = 0.0  # exactly zero: 1 − H̄_s A = O(q^-s)
     with np.errstate(over="ignore", invalid="ignore"):
-        yhat = lfilter(hbar, [1.0], x) + lfilter(F, [1.0], y)
+        yhat = fir(hbar, x)
+        yhat += fir(F, y)
     start = na + steps - 1
     yhat[:start] = y[:start]
     return yhat
@@ -136,13 +157,27 @@ class ResidualTest:
 
 
 def _xcorr(a, b, max_lag):
-    """Normalized sum_k a(k) b(k - lag) for lag = -max_lag..max_lag."""
+    """Normalized sum_k a(k) b(k - lag) for lag = -max_lag..max_lag.
+
+    Summed over blocks of :data:`BLOCK` samples so that every lag reuses data in cache
+    (the same sums as one dot product per lag, in a different order).
+    """
     n = a.size
-    out = np.empty(2 * max_lag + 1)
-    for i, lag in enumerate(range(-max_lag, max_lag + 1)):
-        out[i] = a[lag:] @ b[: n - lag] if lag >= 0 else a[: n + lag] @ b[-lag:]
-    den = np.sqrt((a @ a) * (b @ b))
+    out = np.zeros(2 * max_lag + 1)
+    with single_threaded():
+        _xcorr_blocks(a, b, max_lag, n, out)
+        den = np.sqrt((a @ a) * (b @ b))
     return out / den if den > 0 else np.zeros_like(out)  # zero residuals: nothing correlates
+
+
+def _xcorr_blocks(a, b, max_lag, n, out) -> None:
+    for s0 in range(0, n, BLOCK):
+        s1 = min(s0 + BLOCK, n)
+        for i, lag in enumerate(range(-max_lag, max_lag + 1)):
+            # k in [s0, s1) with 0 <= k - lag < n
+            k0, k1 = max(s0, lag), min(s1, n + lag)
+            if k1 > k0:
+                out[i] += a[k0:k1] @ b[k0 - lag : k1 - lag]
 
 
 def _within_band(r: np.ndarray, bound: float) -> bool:
