@@ -604,7 +604,7 @@ def select_common_order(
     if criterion == "validation" and any(v[0] is None for v in vals):
         _validate_args(criterion, None, None)
     grid = _grid(na_min, na_max, nb_min, nb_max, nk_min, nk_max)
-    for (u, y, _dt), lab in zip(datasets, labels, strict=True):
+    for (_u, y, _dt), lab in zip(datasets, labels, strict=True):
         check_grid(np.asarray(y).size, na_max=na_max, nb_max=nb_max, nk_max=nk_max, na_min=na_min,
                    nb_min=nb_min, nk_min=nk_min, offset=estimate_offset, label=f"recording '{lab}'")
     scorers = []

@@ -239,3 +239,14 @@ def test_bad_orders(field, value):
     kw = {"na": 1, "nb": 1, "nk": 0, field: value}
     with pytest.raises(IdentificationError, match=field):
         fit_arx(np.ones(100), np.ones(100), dt=1.0, **kw)
+
+
+def test_single_threaded_blas_restores_the_thread_counts():
+    from identification._blas import blas_thread_counts, single_threaded
+
+    before = blas_thread_counts()
+    with single_threaded():
+        with single_threaded():  # re-entrant
+            assert all(n == 1 for n in blas_thread_counts())
+        assert all(n == 1 for n in blas_thread_counts())
+    assert blas_thread_counts() == before

@@ -62,7 +62,8 @@ def _arx_data(a, b, nk, *, u_level, c, n=4000, seed=0, noise=1e-3):
     rng = np.random.default_rng(seed)
     u = u_level + rng.standard_normal(n)
     A = np.concatenate([[1.0], a])
-    y = lfilter(np.concatenate([np.zeros(nk), b]), A, u) + lfilter([1.0], A, c + noise * rng.standard_normal(n))
+    e = c + noise * rng.standard_normal(n)
+    y = lfilter(np.concatenate([np.zeros(nk), b]), A, u) + lfilter([1.0], A, e)
     return np.arange(n) * 0.1, u, y
 
 

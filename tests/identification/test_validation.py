@@ -99,3 +99,17 @@ def test_validate_model_on_exact_data():
     y = simulate_arx(MODEL, u)
     v = validate_model(MODEL, u, y)
     assert_allclose([v.simulation_percent, v.prediction_percent], 100.0, atol=1e-9)
+
+
+def test_fir_and_blocked_correlations_equal_the_direct_forms():
+    # scipy.signal.lfilter(b, [1], x) and one dot product per lag as the references
+    import identification.validation as v
+
+    rng = np.random.default_rng(8)
+    x = rng.standard_normal(30000)
+    e = rng.standard_normal(30000)
+    b = [0.0, 0.5, -0.25, 0.125]
+    assert_allclose(v.fir(b, x), lfilter(b, [1.0], x), rtol=1e-12, atol=1e-12)
+    ref = np.array([e[lag:] @ x[: x.size - lag] if lag >= 0 else e[: e.size + lag] @ x[-lag:]
+                    for lag in range(-25, 26)]) / np.sqrt((e @ e) * (x @ x))
+    assert_allclose(v._xcorr(e, x, 25), ref, rtol=1e-10, atol=1e-14)
