@@ -3,18 +3,23 @@
 Layout (DESIGN.md; every matrix is a list of rows)::
 
     {"labels": ["no payload", ...],                       (optional)
-     "basis": "controllable_canonical" | "user",           (optional, default "user")
+     "basis": "user" | "controllable_canonical" | ...,     (optional, default "user")
+     "dt": 0.01,                                            (optional: discrete vertices, s)
      "vertices": [{"label": "...", "A": [[...]], "B1": ..., "B2": ..., "C1": ...,
                    "D11": ..., "D12": ..., "C2": ..., "D22": ..., "Cy": ...}, ...],
      "objective": {"hinf_weight": 1, "h2_weight": 1, "form": "squared",
-                   "hinf_bound": null, "h2_bound": null},  (optional)
+                   "hinf_bound": null, "h2_bound": null, "gain_bound": null,
+                   "minimize_gain": null, "suboptimality": 0.01},  (optional)
      "region": {"alpha": 10, "disk_radius": 200, "disk_center": 0, "min_damping": 0.707,
-                "vertical_strip": null},                    (optional, thesis defaults)
+                "vertical_strip": null},                    (optional; absent: stability only)
      "observer_region": {...}}                              (optional)
 
 Required per vertex: ``A, B1, B2, C1``. ``D11``/``D12`` default to zeros; ``C2``/``D22`` (the
 H2 output z2 = C2 x + D22 u) are optional when there is no H2 objective (``D22`` defaults to
-zeros); ``Cy`` is the measured output for the observer (default ``C1``).
+zeros); ``Cy`` is the measured output for the observer (default ``C1``), ``Dy``/``Dyw`` its
+feedthroughs of u and w (default zeros). With ``dt`` the vertices are discrete
+(``x[k+1] = A x[k] + ...``) and the region (always given in s-plane terms) is imposed through
+its z-plane image.
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ from identification.errors import ConfigError
 
 __all__ = ["load_plant_spec", "validate_plant_spec", "MATRIX_KEYS"]
 
-MATRIX_KEYS = ("A", "B1", "B2", "C1", "D11", "D12", "C2", "D22", "Cy")
+MATRIX_KEYS = ("A", "B1", "B2", "C1", "D11", "D12", "C2", "D22", "Cy", "Dy", "Dyw")
+#: Accepted values of the top-level ``basis`` key.
+BASES = ("user", "controllable_canonical", "balanced_canonical", "sampled_canonical", "sampled_balanced")
 _REQUIRED = ("A", "B1", "B2", "C1")
 _TOP_KEYS = {
     "labels",
@@ -41,8 +48,8 @@ _TOP_KEYS = {
     "source",
     "notes",
     "schema_version",
+    "dt",
 }
-_OBJ_KEYS = {"hinf_weight", "h2_weight", "form", "hinf_bound", "h2_bound"}
 
 
 def _matrix(value, where: str) -> np.ndarray:
@@ -125,10 +132,11 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
                 f"{source}: field 'labels': expected {len(verts)} labels (one per vertex), got {len(labels)}"
             )
     basis = spec.get("basis", "user")
-    if basis not in ("user", "controllable_canonical"):
-        raise ConfigError(
-            f"{source}: field 'basis': expected 'user' or 'controllable_canonical', got {basis!r}"
-        )
+    if basis not in BASES:
+        raise ConfigError(f"{source}: field 'basis': expected one of {list(BASES)}, got {basis!r}")
+    dt = spec.get("dt")
+    if dt is not None:
+        _number(dt, f"{source}: field 'dt'", lo=0.0)
 
     out_vertices = []
     dims = None
@@ -163,6 +171,11 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
             raise ConfigError(f"{where}.C2': missing while D22 is given (z2 = C2 x + D22 u needs both)")
         if "Cy" in mats:
             _shape_check(mats["Cy"], (mats["Cy"].shape[0], n), f"{where}.Cy'")
+        py = mats["Cy"].shape[0] if "Cy" in mats else p1
+        if "Dy" in mats:
+            _shape_check(mats["Dy"], (py, m), f"{where}.Dy'")
+        if "Dyw" in mats:
+            _shape_check(mats["Dyw"], (py, nw), f"{where}.Dyw'")
         shape_sig = {k: M.shape for k, M in mats.items()}
         if dims is None:
             dims = shape_sig
@@ -192,19 +205,24 @@ def validate_plant_spec(spec, *, source: str = "plant") -> dict:
         obj = {}
     if not isinstance(obj, dict):
         raise ConfigError(f"{source}: field 'objective': expected an object, got {type(obj).__name__}")
-    extra = sorted(set(obj) - _OBJ_KEYS)
-    if extra:
-        raise ConfigError(
-            f"{source}: field 'objective': unknown key(s) {extra}; expected some of {sorted(_OBJ_KEYS)}"
-        )
-    for k in ("hinf_weight", "h2_weight"):
-        _number(obj.get(k), f"{source}: field 'objective.{k}'", lo=0.0)
-    for k in ("hinf_bound", "h2_bound"):
-        _number(obj.get(k), f"{source}: field 'objective.{k}'", positive=True)
-    if obj.get("form", "squared") not in ("squared", "linear"):
+    if obj.get("form", "squared") not in ("squared", "linear", None):
         raise ConfigError(
             f"{source}: field 'objective.form': expected 'squared' or 'linear', got {obj.get('form')!r}"
         )
+    from .objective import OBJECTIVE_KEYS
+
+    extra = sorted(set(obj) - set(OBJECTIVE_KEYS))
+    if extra:
+        raise ConfigError(
+            f"{source}: field 'objective': unknown key(s) {extra}; expected some of {list(OBJECTIVE_KEYS)}"
+        )
+    for k in ("hinf_weight", "h2_weight", "suboptimality"):
+        _number(obj.get(k), f"{source}: field 'objective.{k}'", lo=0.0)
+    for k in ("hinf_bound", "h2_bound", "gain_bound"):
+        _number(obj.get(k), f"{source}: field 'objective.{k}'", positive=True)
+    if obj.get("minimize_gain") is not None and not isinstance(obj.get("minimize_gain"), bool):
+        raise ConfigError(f"{source}: field 'objective.minimize_gain': expected true, false or null, "
+                          f"got {obj.get('minimize_gain')!r}")
     if not has_h2 and ((obj.get("h2_weight") or 0) > 0 or obj.get("h2_bound") is not None):
         raise ConfigError(
             f"{source}: field 'objective.h2_weight': an H2 objective needs vertices[i].C2 "
