@@ -498,6 +498,12 @@ class ZEllipse(Piece):
             out[ok] = _ellipse_signed_distance(z[ok] - self.center, self.a, self.b)
         return out
 
+    def contains(self, pts, *, tol: float = 0.0) -> np.ndarray:
+        if tol:
+            return self.margin(pts) > tol
+        z = _as_complex(pts)
+        return ((z.real - self.center) / self.a) ** 2 + (z.imag / self.b) ** 2 < 1.0
+
     def boundary(self, n=200, *, extent=None):
         t = np.linspace(0, 2 * np.pi, n)
         return self.center + self.a * np.cos(t) + 1j * self.b * np.sin(t)
@@ -888,6 +894,12 @@ class LMIRegion:
         if not ps:
             return np.full(eigs.shape, np.inf)
         return np.min([p.margin(eigs) for p in ps], axis=0)
+
+    def contains(self, eigs, *, with_stability: bool = True) -> np.ndarray:
+        """Boolean array: is each eigenvalue strictly inside every LMI piece?"""
+        eigs = _as_complex(eigs)
+        ps = self.all_pieces(with_stability=with_stability)
+        return np.all([p.contains(eigs) for p in ps], axis=0) if ps else np.ones(eigs.shape, dtype=bool)
 
     def describe(self) -> str:
         ps = self.all_pieces()

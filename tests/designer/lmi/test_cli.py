@@ -59,5 +59,8 @@ def test_console_script_subprocess(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "synthesis.json").read_text())
-    # COMPleib HE1 stored Riccati optimum (state-feedback H∞) 0.06014628438500843
-    assert abs(doc["bounds"]["hinf"] - 0.06014628438500843) <= 1e-4 * 0.06014628438500843
+    # COMPleib HE1 stored Riccati optimum (state-feedback H∞) 0.06014628438500843; the H∞-only
+    # design then gives up 1 % of it for a small gain
+    assert abs(doc["optimum"]["hinf"] - 0.06014628438500843) <= 1e-4 * 0.06014628438500843
+    assert doc["bounds"]["hinf"] <= 1.01 * doc["optimum"]["hinf"] * (1 + 1e-6)
+    assert doc["gain"]["norm"] <= doc["gain"]["norm_before"]

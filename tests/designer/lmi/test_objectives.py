@@ -22,9 +22,14 @@ def plant():
 
 def test_linear_form_reaches_the_same_hinf_optimum(plant):
     p, g_ref, _ = plant
-    res = synthesize(spec_single(p, {"hinf_weight": 1.0, "h2_weight": 0.0, "form": "linear"}))
+    res = synthesize(spec_single(p, {"hinf_weight": 1.0, "h2_weight": 0.0, "form": "linear",
+                                     "minimize_gain": False}))
     assert res.status == "certified"
     np.testing.assert_allclose(res.bounds["hinf"], g_ref, rtol=RICCATI_RTOL)
+    res = synthesize(spec_single(p, {"hinf_weight": 1.0, "h2_weight": 0.0, "form": "linear"}))
+    assert res.status == "certified"
+    np.testing.assert_allclose(res.optimum["hinf"], g_ref, rtol=RICCATI_RTOL)
+    assert res.bounds["hinf"] <= 1.01 * res.optimum["hinf"] * (1 + 1e-6)
 
 
 def test_hinf_hard_bound_with_h2_objective(plant):

@@ -1,7 +1,7 @@
 """Single-vertex H∞ / H2 optimal state feedback equals the Riccati solutions.
 
 References: COMPleib HE1 and DIS1 (stored optima computed by scipy Riccati, independent of any
-LMI, /work/shared/data/compleib), recomputed here by scipy, and the two-mass-spring benchmark of
+LMI, ``data/plants/compleib``), recomputed here by scipy, and the two-mass-spring benchmark of
 Wie & Bernstein (1992) with its Riccati optima computed in the test (see ``refs``).
 """
 
@@ -41,7 +41,7 @@ def test_lmi_optimum_equals_riccati(name, norm):
     assert np.linalg.matrix_rank(p["D12"]) == p["D12"].shape[1]  # D12 full column rank
     if norm == "hinf":
         ref = riccati_hinf(*args)
-        obj = {"hinf_weight": 1.0, "h2_weight": 0.0}
+        obj = {"hinf_weight": 1.0, "h2_weight": 0.0, "minimize_gain": False}  # the optimum itself
     else:
         ref = riccati_h2(*args)
         obj = {"hinf_weight": 0.0, "h2_weight": 1.0}
@@ -56,3 +56,18 @@ def test_lmi_optimum_equals_riccati(name, norm):
     np.testing.assert_allclose(actual, ref, rtol=RICCATI_RTOL)
     assert actual >= ref * (1 - 1e-9)  # no gain can beat the Riccati optimum
     assert res.K.shape == (p["B2"].shape[1], p["A"].shape[0])
+
+
+@pytest.mark.parametrize("name", list(PLANTS))
+def test_default_hinf_design_gives_up_one_percent_for_a_small_gain(name):
+    p = PLANTS[name]()
+    args = (p["A"], p["B1"], p["B2"], p["C1"], p["D12"])
+    ref = riccati_hinf(*args)
+    res = synthesize(spec_single(p, {"hinf_weight": 1.0, "h2_weight": 0.0}))
+    assert res.status == "certified", res.certification.failed()
+    np.testing.assert_allclose(res.optimum["hinf"], ref, rtol=RICCATI_RTOL)  # the optimal level
+    assert res.bounds["hinf"] <= 1.01 * res.optimum["hinf"] * (1 + 1e-6)  # what was given up
+    assert res.vertices[0].hinf <= res.bounds["hinf"] * (1 + 1e-9)
+    g = res.gain
+    assert g["minimized"] and g["norm"] <= g["norm_before"] and g["suboptimality"] == 0.01
+    np.testing.assert_allclose(g["norm"], np.linalg.norm(res.K, 2), rtol=1e-12)

@@ -12,16 +12,20 @@ import numpy as np
 import pytest
 
 from designer.lmi.polytope import Polytope
+from designer.lmi.regions import thesis_region
 from designer.lmi.synthesis import load_plant_spec, synthesize, synthesize_polytope
 from identification.errors import DesignerWarning
 
 from .refs import PLANTS, thesis_models
 
+#: Two solves of one problem in two bases (balanced vs canonical scaled) agree to this.
+BASIS_RTOL = 1e-4
+
 
 @pytest.fixture(scope="module")
 def thesis_result():
     poly = Polytope.from_models(thesis_models(), labels=["none", "sym", "asym"])
-    return poly, synthesize_polytope(poly)
+    return poly, synthesize_polytope(poly, region=thesis_region())
 
 
 def test_thesis_polytope_certified_in_thesis_region(thesis_result):
@@ -43,12 +47,29 @@ def test_thesis_polytope_certified_in_thesis_region(thesis_result):
 
 
 def test_bundled_thesis_plant_file_gives_the_same_design(thesis_result):
+    # the file holds the canonical basis and the thesis region explicitly; the library
+    # realizes the same models in its balanced basis: the same design, the gain compared in
+    # the canonical basis
     _, res = thesis_result
     with warnings.catch_warnings():
         warnings.simplefilter("error", DesignerWarning)
-        res2 = synthesize(load_plant_spec(PLANTS / "thesis_polytope.json"))
-    assert res2.status == "certified"
-    np.testing.assert_allclose(res2.K, res.K, rtol=1e-9)
+        spec = load_plant_spec(PLANTS / "thesis_polytope.json")
+        res2 = synthesize(spec)
+    assert spec["region"]["alpha"] == 10.0 and res2.region == thesis_region()
+    assert res2.status == "certified" and res2.solver["status"] == "optimal"
+    np.testing.assert_allclose(res2.K, res.K_canonical, rtol=BASIS_RTOL)
+    np.testing.assert_allclose(res2.bounds["h2"], res.bounds["h2"], rtol=BASIS_RTOL)
+
+
+def test_plant_file_without_region_is_stability_only(tmp_path):
+    import json
+
+    spec = json.loads((PLANTS / "thesis_polytope.json").read_text())
+    del spec["region"]
+    res = synthesize(spec)
+    assert res.status == "certified" and res.region.stability_only
+    poles = np.concatenate([v.poles for v in res.vertices])
+    assert np.all(poles.real < 0) and not np.all(poles.real < -10)  # the thesis region is not imposed
 
 
 def test_raw_appendix_c_vertices_warned_and_diagnosed():
@@ -64,6 +85,8 @@ def test_raw_appendix_c_vertices_warned_and_diagnosed():
     assert all(fam[f"vertex:{lab}"] for lab in ("no payload", "symmetric payload", "asymmetric payload"))
     assert d["largest_feasible_alpha_alone"] < 10
     assert d["basis_mismatch"] and any("common basis" in s for s in d["suggestions"])
+    # the suggestion for alpha is re-solved and feasible, and names the key
+    assert any(s.startswith("set region.alpha = ") and "re-solved" in s for s in d["suggestions"])
     assert any("different state bases" in w for w in res.warnings)
 
 
