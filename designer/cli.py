@@ -143,7 +143,8 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="input delay in samples (0 = direct feedthrough)")
     p.add_argument("--na-max", type=_order(1, "an order-search bound"), default=10)
     p.add_argument("--nb-max", type=_order(1, "an order-search bound"), default=10)
-    p.add_argument("--nk-max", type=_order(0, "an order-search bound"), default=3)
+    p.add_argument("--nk-max", type=_order(0, "an order-search bound"), default=None,
+                   help="largest delay nk searched (default: 2 beyond the delay the data show, at least 3)")
     p.add_argument("--criterion", default="bic", choices=("bic", "aic", "validation"))
     p.add_argument("--estimator", default="ls", choices=("ls", "iv"),
                    help="least squares, or instrumental variables (robust to white sensor noise)")

@@ -181,6 +181,18 @@ def _identify(cfg: DesignConfig):
     return models, notes
 
 
+def _reduce(cfg: DesignConfig, models):
+    """The control models: every identified model reduced to one common order the data support
+    (:mod:`identification.reduction`); ``identification.reduce = "none"`` keeps the ARX order."""
+    from identification.reduction import reduce_identified
+
+    setting = cfg.get("identification.reduce")
+    if setting == NONE:
+        return list(models), None
+    return reduce_identified(models, tol=cfg.get("identification.reduction_tol"),
+                             order=None if setting is None else int(setting))
+
+
 # ---------------------------------------------------------------------------------------
 # stage 2-3: domain, polytope, LMI synthesis, observer
 # ---------------------------------------------------------------------------------------
@@ -259,8 +271,11 @@ def _build_polytope(models, values, domain):
 def _objective(values, poly):
     from .lmi.synthesis import Objective
 
-    return Objective.from_spec({"hinf_weight": values["lmi.objective.hinf_weight"],
-                                "h2_weight": values["lmi.objective.h2_weight"]}, has_h2=poly.has_h2)
+    spec = {"hinf_weight": values["lmi.objective.hinf_weight"], "h2_weight": values["lmi.objective.h2_weight"],
+            "suboptimality": values["lmi.gain_tolerance"]}
+    if values["lmi.max_gain"] != NONE:
+        spec["gain_bound"] = float(values["lmi.max_gain"])
+    return Objective.from_spec(spec, has_h2=poly.has_h2, source="config: key 'lmi.objective'")
 
 
 def _lmi_design(models, values, domain, derived, prog):
@@ -272,17 +287,14 @@ def _lmi_design(models, values, domain, derived, prog):
     design_poly = poly.with_integrator(values["lmi.integrator_weight"]) if values["lmi.integral_action"] \
         else poly
     objective = _objective(values, design_poly)
-    kw = dict(solver=values["lmi.solver"], progress=prog.note)
-    if values["lmi.max_gain"] != NONE:
-        kw["max_gain"] = float(values["lmi.max_gain"])
-    kw["gain_tolerance"] = values["lmi.gain_tolerance"]
+    solver = values["lmi.solver"]
 
     def solve(prefix, spec):
         region = Region.from_spec(spec, source=f"config: key '{prefix}'")
         if prefix == "lmi.region":
-            return synthesize_polytope(design_poly, region=region, objective=objective, key_prefix=prefix, **kw)
-        return synthesize_observer(poly, region=region, solver=values["lmi.solver"], progress=prog.note,
-                                   key_prefix=prefix)
+            return synthesize_polytope(design_poly, region=region, objective=objective, solver=solver,
+                                       progress=prog.note, key_prefix=prefix, objective_prefix="lmi.objective")
+        return synthesize_observer(poly, region=region, solver=solver, progress=prog.note, key_prefix=prefix)
 
     out = {}
     for prefix in ("lmi.region", "lmi.observer"):
@@ -296,7 +308,7 @@ def _lmi_design(models, values, domain, derived, prog):
                 prog.note(f"{prefix}: derived alpha {spec['alpha']:.4g} is infeasible; backing off to "
                           f"0.8 x the largest feasible {best:.4g}")
                 spec = {**spec, "alpha": new}
-                derived.set(f"{prefix}.alpha", new, derived.rules[f"{prefix}.alpha"] + f"; infeasible, backed "
+                derived.set(f"{prefix}.alpha", new, derived.rules[f"{prefix}.alpha"] + "; infeasible, backed "
                             f"off to 0.8 x the largest feasible decay rate {best:.4g}")
                 values[f"{prefix}.alpha"] = new
                 res = solve(prefix, spec)
@@ -633,6 +645,8 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         if models is None:
             with prog.stage("identification"):
                 models, notes = _identify(cfg)
+        full_models = models
+        models, reductions = _reduce(cfg, models)
         values, derived = derive_defaults(cfg, models)
         budget.check_design(cfg, values, models)
         dt = values["controller.dt"]
@@ -700,21 +714,29 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                          + (f" and {len(v['failed']) - 1} more" if len(v["failed"]) > 1 else ""))
     warns = list(dict.fromkeys(found))
     validation["warnings"] = warns
-    gains["verdict"] = {k: {"pass": v["pass"], "failures": len(v["failed"]), "worst": v["worst"]}
-                        for k, v in verdicts.items()}
+    gains["verdict"] = {k: {"pass": v["pass"], "failed": v["failed"][:20], "failures": len(v["failed"]),
+                            "worst": v["worst"]} for k, v in verdicts.items()}
     gains["warnings"] = warns
     from .control.deploy import seal_gains
 
     gains = seal_gains(gains)
     synthesis_doc = res.to_dict()
     synthesis_doc["observer"] = obs.to_dict()
-    synthesis_doc["domain"] = {"domain": domain, "rule": domain_rule}
+    synthesis_doc["domain_rule"] = domain_rule
     if cert is not None:
         synthesis_doc["deployed_loop"] = cert.to_dict()
         if extra_cert is not None:
             synthesis_doc["deployed_loop"]["continuous_polytope"] = extra_cert.to_dict()
-    models_doc = models_document(models)
+    models_doc = models_document(full_models)
     models_doc["units"] = _units(values)
+    for entry, m, info in zip(models_doc["models"], models, reductions or [None] * len(models), strict=True):
+        entry["control_model"] = {
+            "reduction": None if info is None else info.to_dict(),
+            "continuous": {"A": m.continuous.A, "B": m.continuous.B, "C": m.continuous.C, "D": m.continuous.D,
+                           "poles": m.analysis.poles, "zeros": m.analysis.zeros},
+            "delay_free": None if m.delay_free is None else {
+                "A": m.delay_free.A, "B": m.delay_free.B, "C": m.delay_free.C, "D": m.delay_free.D},
+            "dead_time_s": m.dead_time_s}
     return DesignResult(models=tuple(models), models_doc=models_doc, synthesis_doc=synthesis_doc,
                         gains_doc=gains, validation_doc=validation, ok=failure is None, failure=failure,
                         timings=prog.timings, warnings=tuple(warns), name=cfg.get("name"))
@@ -736,7 +758,8 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
                       "region": _region_spec(values, "lmi.region"),
                       "observer_region": _region_spec(values, "lmi.observer"),
                       "integral_action": values["lmi.integral_action"]}}
-    rfl = {**rfl, "status": "validated only (no stability certificate exists for the HOSM loop)"}
+    rfl = {**rfl, "status": "uncertified",
+           "certificate_note": "no stability certificate exists for the HOSM loop; validated in simulation only"}
     return {
         "dt": values["controller.dt"],
         "units": _units(values),

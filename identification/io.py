@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 from .errors import ConfigError, DesignerError
 from .identify import IdentifiedModel, _t, identify
@@ -63,6 +64,13 @@ def identify_recordings(
     ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset
     grid = {k: options[k] for k in ("na_max", "nb_max", "nk_max") if options.get(k) is not None}
+    if not all(fixed) and "nk_max" not in grid:  # derived: two beyond the delay the data show
+        from .delay import delay_grid_bound
+
+        grid["nk_max"], rule = delay_grid_bound(recs)
+        notes_nk = f"identification.nk_max = {grid['nk_max']}: {rule}"
+    else:
+        notes_nk = None
     # bounded work: every recording is checked against the grid / orders before any fit
     for r in recs:
         if all(fixed):
@@ -90,6 +98,8 @@ def identify_recordings(
             msg = f"{', '.join(r.label for r in recs)}: {msg}"
         raise type(exc)(msg) from None
     del datasets, val_sets
+    if notes_nk is not None:
+        joint = replace(joint, grid_rule=notes_nk)
     na, nb, nk = joint.selected
     opts = {k: v for k, v in options.items() if k not in ("na_max", "nb_max", "nk_max", "criterion")}
     return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, order_search=s, joint=joint, **opts)

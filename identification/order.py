@@ -209,6 +209,7 @@ class JointOrderSearch:
     candidates: tuple[JointCandidate, ...]
     selected: tuple[int, int, int]
     far: tuple[dict, ...] = ()
+    grid_rule: str | None = None
 
     def notes(self) -> list[str]:
         """One line per recording far from its own best (for the warnings)."""
@@ -234,6 +235,7 @@ class JointOrderSearch:
             "n_structures": len(self.candidates),
             "candidates": [c.to_dict() for c in self.candidates[:max_rows]],
             "far": [dict(f, own=dict(zip(("na", "nb", "nk"), f["own"], strict=True))) for f in self.far],
+            "grid_rule": self.grid_rule,
         }
 
 
