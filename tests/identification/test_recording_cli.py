@@ -10,7 +10,7 @@ import scipy.io
 from numpy.testing import assert_allclose
 
 from designer.cli import main
-from identification.errors import RecordingError
+from identification.errors import ConfigError, RecordingError
 from identification.recording import load_recording
 from tests.conftest import DAISY_DATA, PLATFORM_DATA
 
@@ -373,12 +373,17 @@ def test_recording_size_is_bounded(tmp_path, monkeypatch):
 
 
 def test_order_grid_too_large_exit_2_names_key_and_estimate(tmp_path, capsys):
-    # issue 11: identification.na_max = 200 ran for more than 5 minutes
+    # issue 11: identification.na_max = 200 ran for more than 5 minutes. The CLI refuses the
+    # option itself; the library refuses the grid with its cost estimate (API users, configs).
+    from identification.order import check_grid
+
     code, _, err = _run(capsys, "identify", str(PLATFORM_DATA / "symmetric.csv"), "--out", str(tmp_path),
                         "--na-max", "200")
     assert code == 2
-    assert "identification.na_max = 200" in err and "floating-point operations" in err
+    assert "--na-max" in err and "200" in err
     assert not (tmp_path / "models.json").exists()
+    with pytest.raises(ConfigError, match=r"identification\.na_max = 200.*floating-point operations"):
+        check_grid(6000, na_max=200, nb_max=10, nk_max=3)
 
 
 def test_identification_errors_name_the_file_and_column(tmp_path, capsys):
