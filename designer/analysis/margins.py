@@ -23,8 +23,8 @@ Figures (definitions as in python-control's ``stability_margins`` / ``disk_margi
   smallest in magnitude; both computed on the exact state-space frequency response (dense
   grid, sign changes refined by Brent's method) rather than on a transfer-function polynomial;
 * delay margin: ``min_i (PM_i mod 360°) / ω_i`` over all gain crossovers (seconds), and the
-  largest whole number of extra samples of input delay for which the loop is still stable
-  (checked by closed-loop eigenvalues);
+  largest whole number d of extra samples of input delay below it, checked by closed-loop
+  eigenvalues (stable with d, unstable with d + 1);
 * disk margin: the symmetric (skew 0) disk margin ``α = 1/‖S − ½‖∞`` (Blight, Dailey &
   Gangsaas 1994; Seiler, Packard & Gahinet 2020) with the disk-based gain and phase margins;
 * ``peak_S``, ``peak_T``, ``peak_KS``: verified H∞ norms (upper bounds,
@@ -51,8 +51,9 @@ __all__ = ["LoopMargins", "FrequencyCurves", "loop_margins", "loop_matrices", "N
 N_CURVE_POINTS = 200
 #: Dense grid (angles per sample) on which crossovers are bracketed before Brent refinement.
 _N_SEARCH = 4000
-#: The delay margin in samples is verified by eigenvalues up to this many samples ...
-_MAX_DELAY_CHECK = 2000
+#: The delay margin in samples is verified by eigenvalues up to this many samples (beyond, the
+#: value from the continuous delay margin is reported unverified) ...
+_MAX_DELAY_CHECK = 400
 #: ... and at most this many samples above the estimate from the continuous delay margin.
 _MAX_DELAY_WALK = 20
 
@@ -109,8 +110,9 @@ class LoopMargins:
     delay_margin_s : float
         Smallest extra input delay (s) that destabilizes the loop through a gain crossover.
     delay_margin_samples : float
-        Largest whole number of extra samples of input delay with a stable loop (``inf``
-        without gain crossover).
+        Largest whole number d of extra samples of input delay with a stable loop: the integer
+        below ``delay_margin_s / dt``, checked by the closed-loop eigenvalues to be stable at d
+        and unstable at d + 1 (for d <= 400); ``inf`` without gain crossover.
     disk_margin : float
         Symmetric disk margin α (lower bound).
     disk_gain_margin_db, disk_phase_margin_deg : float
@@ -373,8 +375,9 @@ def _disk_figures(alpha: float) -> tuple[float, float]:
 
 
 def _delay_samples(plant, controller, tau: float, dt: float) -> float:
-    """Largest d with a stable loop under d extra samples of input delay, verified by the
-    closed-loop eigenvalues at d (stable) and d + 1 (unstable)."""
+    """Largest d with a stable loop under d extra samples of input delay: the integer below
+    ``τ/dt``, then verified (and corrected) by the closed-loop eigenvalues at d (stable) and
+    d + 1 (unstable) when ``d <= _MAX_DELAY_CHECK``."""
     if not np.isfinite(tau):
         return float("inf")
     d = max(int(np.ceil(tau / dt - 1e-12)) - 1, 0)
@@ -384,9 +387,7 @@ def _delay_samples(plant, controller, tau: float, dt: float) -> float:
     def stable(k):
         return _radius(loop_matrices(_with_input_delay(plant, k), controller)["Acl"]) < 1.0
 
-    if not stable(0):
-        return 0.0
-    while d > 0 and not stable(d):
+    while d > 0 and not stable(d):  # (d = 0 is the loop itself, known to be stable)
         d -= 1
     top = d + _MAX_DELAY_WALK
     while d < top and stable(d + 1):
@@ -411,8 +412,8 @@ def _curves(mats, dt: float, important_w, slow_w) -> FrequencyCurves:
     out = {"w": w}
     for key in ("L", "S", "T", "KS"):
         g = _response(mats[key], w * dt)
-        with np.errstate(divide="ignore"):
-            out[f"{key}_mag_db"] = 20.0 * np.log10(np.abs(g))
+        mag = np.abs(g)
+        out[f"{key}_mag_db"] = np.where(mag > 0, 20.0 * np.log10(np.where(mag > 0, mag, 1.0)), -np.inf)
         out[f"{key}_phase_deg"] = np.degrees(np.unwrap(np.angle(g)))
     return FrequencyCurves(**out)
 

@@ -18,19 +18,30 @@ on the imaginary axis; in floating point they move off it by up to about
 ``sqrt(eps · ‖H‖ · …)`` when two of them are close (a level just below a sharp peak), and on a
 stiff system ``‖H‖`` is set by the fastest pole while the peak sits at a slow, lightly damped
 one. A classification "imaginary iff ``|Re λ| ≤ tol``" with a small tolerance then takes the
-level for an upper bound too early (the previous implementation was low by up to 1e-3
-relative on such systems). Here an eigenvalue counts as *possibly imaginary* whenever
+level for an upper bound too early (the previous implementation was reported low by up to
+1e-3 relative on such systems). Here an eigenvalue counts as *possibly imaginary* whenever
 ``|Re λ| ≤ AXIS_TOL · ‖H‖₁`` (a wide, conservative band), and a level is accepted only when
 the maximum of ``σ_max(G(jω))`` found around every such eigenvalue (a geometric sample around
-``Im λ`` refined by Brent's method) stays below it.
+``Im λ``, then zooming with parabolic steps) stays below it. The result does not rely on the
+eigenvalues being accurate, only on a crossing staying inside the band (tested with backward
+errors 5e4 times the rounding of LAPACK).
 
-Module dependencies: numpy and scipy only.
+Evaluations. ``σ_max`` is evaluated with one step of iterative refinement whose residual is
+formed in long double, and the returned bound is enlarged by an a-posteriori bound of the
+evaluation error at the peak (``‖C (zI − A)⁻¹ r‖`` for the residual r, plus the rounding of
+forming it): on a lightly damped peak the plain double-precision value can be off by
+``eps · cond(zI − A)``, far more than the bracket width.
+
+Module dependencies: numpy and scipy (and the standard-library error types of
+``identification.errors``; input errors raise ``DimensionError``, a ``ValueError``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+
+from identification.errors import DimensionError  # standard library only
 
 __all__ = [
     "hinf_norm",
@@ -65,24 +76,24 @@ def _system(A, B, C, D, where: str):
     A = np.atleast_2d(A)
     n = A.shape[0]
     if A.shape != (n, n):
-        raise ValueError(f"{where}: A must be square, got shape {A.shape}")
+        raise DimensionError(f"{where}: A must be square, got shape {A.shape}")
     B = np.asarray(B, dtype=float)
     C = np.asarray(C, dtype=float)
     if D is None:
         if n == 0:
-            raise ValueError(f"{where}: D is required when the system has no states")
+            raise DimensionError(f"{where}: D is required when the system has no states")
         D = np.zeros((C.size // n, B.size // n))
     D = np.atleast_2d(np.asarray(D, dtype=float))
     p, m = D.shape
     fits = ((B.shape == (n, m) or (B.ndim < 2 and B.size == n * m))
             and (C.shape == (p, n) or (C.ndim < 2 and C.size == p * n)))
     if not fits:
-        raise ValueError(f"{where}: shapes do not fit: A {A.shape}, B {B.shape}, C {C.shape}, "
+        raise DimensionError(f"{where}: shapes do not fit: A {A.shape}, B {B.shape}, C {C.shape}, "
                          f"D {D.shape} (expected (n, n), (n, m), (p, n), (p, m))")
     B, C = B.reshape(n, m), C.reshape(p, n)
     for name, X in (("A", A), ("B", B), ("C", C), ("D", D)):
         if not np.all(np.isfinite(X)):
-            raise ValueError(f"{where}: {name} has non-finite entries")
+            raise DimensionError(f"{where}: {name} has non-finite entries")
     return A, B, C, D
 
 
@@ -268,8 +279,8 @@ def _local_max(f, wc, r) -> tuple[np.ndarray, np.ndarray]:
         y0, y1, y2 = vt[sub, jm], vt[sub, jj], vt[sub, jp]
         den = y0 - 2.0 * y1 + y2
         step = h[idx] * (grid[1] - grid[0])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            vertex = np.where(inner & (den < 0.0), t[sub, jj] + 0.5 * (y0 - y2) / den * step, t[sub, jj])
+        use = inner & (den < 0.0)
+        vertex = t[sub, jj] + np.where(use, 0.5 * (y0 - y2) / np.where(use, den, -1.0) * step, 0.0)
         c[idx] = vertex  # the centre of the next sample (the best value is kept separately)
         h[idx] = np.where(inner, 0.125 * h[idx], h[idx])  # at an end: slide, keep the width
         active[idx] = ~flat & (h[idx] > floor[idx])
@@ -398,9 +409,10 @@ def hinf_norm(A, B, C, D, *, rtol: float = HINF_RTOL, max_iter: int = 60) -> flo
     Returns
     -------
     float
-        ``γ`` with ``‖G‖∞ <= γ <= (1 + 2 rtol) · max_ω σ_max(G(jω))`` over the evaluated
-        witness frequencies, where ``G(s) = C (sI − A)⁻¹ B + D``; units those of G. ``inf``
-        when A has an eigenvalue with ``Re λ >= 0``.
+        ``γ >= ‖G‖∞`` with ``γ <= (1 + 2 rtol)(1 + e) · σ̂`` where σ̂ is the largest evaluated
+        ``σ_max(G(jω))`` and ``e`` the bound of its evaluation error (usually ~1e-15),
+        ``G(s) = C (sI − A)⁻¹ B + D``; units those of G. ``inf`` when A has an eigenvalue
+        with ``Re λ >= 0``.
     """
     A, B, C, D = _system(A, B, C, D, "hinf_norm")
     d_norm = float(np.linalg.norm(D, 2)) if D.size else 0.0
