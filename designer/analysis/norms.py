@@ -157,7 +157,18 @@ class _Gain:
         X = X + np.linalg.solve(M, R.astype(complex))
         return X, M
 
-    def __call__(self, w) -> np.ndarray:
+    def __call__(self, w, *, refine: bool = True) -> np.ndarray:
+        """σ_max at frequencies ``w`` (rad/s), shape (k,); ``refine=False``: plain double
+        precision (only to locate peaks; every value that becomes a bound is refined)."""
+        if not refine:
+            z = self.points(w).astype(complex)
+            out = np.empty(z.size)
+            for k0 in range(0, z.size, _CHUNK):
+                zk = z[k0:k0 + _CHUNK]
+                M = zk[:, None, None] * self._eye - self.A
+                X = np.linalg.solve(M, np.broadcast_to(self.B, (zk.size,) + self.B.shape))
+                out[k0:k0 + _CHUNK] = _sigma_max(self.C @ X + self.D)
+            return out
         z = self.points(w)
         out = np.empty(z.size)
         for k0 in range(0, z.size, _CHUNK):
@@ -231,10 +242,10 @@ def _local_max(f, wc, r) -> tuple[np.ndarray, np.ndarray]:
     even in ω), all candidates batched into the same evaluations.
 
     A geometric sample of offsets ``±(1e-9 … 1) r`` around ``wc`` (so that a peak of any width
-    next to ``wc`` is seen), then zooming: 17 points around the current centre, the centre
-    moved to the vertex of the parabola through the best sample and its neighbours, the width
-    divided by 8, until the samples are flat to 1e-13 (relative) or the width reaches the
-    floating-point spacing of ω.
+    next to ``wc`` is seen; plain double precision, it only locates), then zooming with refined
+    evaluations: 17 points around the current centre, the centre moved to the vertex of the
+    parabola through the best sample and its neighbours, the width divided by 8, until the
+    samples are flat to 1e-13 (relative) or the width reaches the floating-point spacing of ω.
 
     Parameters
     ----------
@@ -250,11 +261,11 @@ def _local_max(f, wc, r) -> tuple[np.ndarray, np.ndarray]:
     k = wc.size
     base = np.concatenate([-_OFFSETS[::-1], [0.0], _OFFSETS])
     off = r[:, None] * base[None, :]
-    v = f((wc[:, None] + off).ravel()).reshape(k, -1)
+    v = f((wc[:, None] + off).ravel(), refine=False).reshape(k, -1)  # locate only
     j = np.argmax(v, axis=1)
     rows = np.arange(k)
-    best = v[rows, j]
     c = off[rows, j]
+    best = f(wc + c)  # the values that count are refined
     at = c.copy()  # offset of the best value
     h = 0.5 * (off[rows, np.minimum(j + 1, base.size - 1)] - off[rows, np.maximum(j - 1, 0)])
     floor = 4.0 * np.finfo(float).eps * np.maximum(np.abs(wc + c), r)
