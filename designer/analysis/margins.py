@@ -53,7 +53,7 @@ N_CURVE_POINTS = 200
 _N_SEARCH = 4000
 #: The delay margin in samples is verified by eigenvalues up to this many samples (beyond, the
 #: value from the continuous delay margin is reported unverified) ...
-_MAX_DELAY_CHECK = 400
+_MAX_DELAY_CHECK = 200
 #: ... and at most this many samples above the estimate from the continuous delay margin.
 _MAX_DELAY_WALK = 20
 
@@ -112,13 +112,16 @@ class LoopMargins:
     delay_margin_samples : float
         Largest whole number d of extra samples of input delay with a stable loop: the integer
         below ``delay_margin_s / dt``, checked by the closed-loop eigenvalues to be stable at d
-        and unstable at d + 1 (for d <= 400); ``inf`` without gain crossover.
+        and unstable at d + 1 (for d <= 200, see ``delay_margin_samples_checked``); ``inf``
+        without gain crossover.
     disk_margin : float
         Symmetric disk margin α (lower bound).
     disk_gain_margin_db, disk_phase_margin_deg : float
         Gain and phase variations (simultaneous-free) covered by the disk.
     peak_S, peak_T, peak_KS : float
         H∞ norms (upper bounds) of S, T and KS; ``KS`` in actuator units per sensor unit.
+    delay_margin_samples_checked : bool
+        False when d > 200 (the integer below ``delay_margin_s / dt``, not checked).
     gain_crossovers_w, phase_crossovers_w : tuple of float
         All crossover frequencies found, rad/s.
     z_poles : ndarray, shape (N + nc,), complex
@@ -142,6 +145,7 @@ class LoopMargins:
     peak_S: float
     peak_T: float
     peak_KS: float
+    delay_margin_samples_checked: bool = True
     gain_crossovers_w: tuple = ()
     phase_crossovers_w: tuple = ()
     z_poles: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
@@ -156,6 +160,7 @@ class LoopMargins:
         row.update(closed_loop_stable=bool(self.closed_loop_stable),
                    spectral_radius=float(self.spectral_radius),
                    delay_margin_samples=self.delay_margin_samples,
+                   delay_margin_samples_checked=bool(self.delay_margin_samples_checked),
                    disk_gain_margin_db=self.disk_gain_margin_db,
                    disk_phase_margin_deg=self.disk_phase_margin_deg,
                    gain_crossover_w=self.gain_crossover_w,
@@ -374,25 +379,26 @@ def _disk_figures(alpha: float) -> tuple[float, float]:
     return float(20 * np.log10(gmax)), float(np.degrees(np.arccos((1 + gmin * gmax) / (gmin + gmax))))
 
 
-def _delay_samples(plant, controller, tau: float, dt: float) -> float:
+def _delay_samples(plant, controller, tau: float, dt: float) -> tuple[float, bool]:
     """Largest d with a stable loop under d extra samples of input delay: the integer below
-    ``τ/dt``, then verified (and corrected) by the closed-loop eigenvalues at d (stable) and
-    d + 1 (unstable) when ``d <= _MAX_DELAY_CHECK``."""
+    ``τ/dt``, then checked (and corrected) by the closed-loop eigenvalues at d (stable) and
+    d + 1 (unstable) when ``d <= _MAX_DELAY_CHECK``. Returns ``(d, checked)``."""
     if not np.isfinite(tau):
-        return float("inf")
+        return float("inf"), True
     d = max(int(np.ceil(tau / dt - 1e-12)) - 1, 0)
     if d > _MAX_DELAY_CHECK:
-        return float(d)
+        return float(d), False
 
     def stable(k):
         return _radius(loop_matrices(_with_input_delay(plant, k), controller)["Acl"]) < 1.0
 
-    while d > 0 and not stable(d):  # (d = 0 is the loop itself, known to be stable)
+    bottom = max(d - _MAX_DELAY_WALK, 0)
+    while d > bottom and not stable(d):  # (d = 0 is the loop itself, known to be stable)
         d -= 1
     top = d + _MAX_DELAY_WALK
     while d < top and stable(d + 1):
         d += 1
-    return float(d)
+    return float(d), True
 
 
 def _slow_frequencies(z: np.ndarray, dt: float) -> list[float]:
@@ -465,13 +471,14 @@ def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool 
             tau = float(min(taus)) if taus else float("inf")
         else:
             pm, w_gc, tau = float("inf"), float("nan"), float("inf")
-        d_samples = _delay_samples(P, K, tau, dt)
+        d_samples, d_checked = _delay_samples(P, K, tau, dt)
         peak_S = hinf_norm_discrete(*mats["S"])
         peak_T = hinf_norm_discrete(*mats["T"])
         peak_KS = hinf_norm_discrete(*mats["KS"])
         alpha = 1.0 / hinf_norm_discrete(*mats["S_half"])
     else:
         gm_db = pm = tau = d_samples = alpha = 0.0
+        d_checked = True
         w_pc = w_gc = float("nan")
         peak_S = peak_T = peak_KS = float("inf")
     dgm, dpm = _disk_figures(alpha)
@@ -484,6 +491,7 @@ def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool 
         plant=label, dt=float(dt), closed_loop_stable=bool(stable), spectral_radius=rho,
         gain_margin_db=gm_db, phase_margin_deg=float(pm), phase_crossover_w=float(w_pc),
         gain_crossover_w=float(w_gc), delay_margin_s=float(tau), delay_margin_samples=float(d_samples),
+        delay_margin_samples_checked=bool(d_checked),
         disk_margin=float(alpha), disk_gain_margin_db=dgm, disk_phase_margin_deg=dpm,
         peak_S=float(peak_S), peak_T=float(peak_T), peak_KS=float(peak_KS),
         gain_crossovers_w=tuple(t / dt for t in gain_th), phase_crossovers_w=tuple(t / dt for t in phase_th),
