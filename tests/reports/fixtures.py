@@ -6,17 +6,29 @@ independent reference checked in the tests). The LMI, observer and validation pa
 plausible numbers computed here with numpy / python-control (a pole-placement K on the
 common companion basis, closed-loop poles of each vertex and of random interior points,
 analytic disturbance responses): they exercise the report, they are not a design.
+
+The additions of the artifact contract (SPEC.md decision E) are built the way the pipeline is
+to build them, from the same synthetic data: ``models[i].spectral`` is a Welch estimate
+(scipy.signal.csd / welch / coherence) of the simulated recording, ``models[i].bode.*_lo/_hi``
+the Monte-Carlo band of the ARX parameters (a_std, b_std) mapped through Tustin's frequency
+warping; ``validation.robustness / frequency / z_poles`` are python-control's margins, disk
+margins and closed-loop poles of two sampled loops (a PI-lag that holds on every plant, a
+proportional loop that loses the asymmetric payload) on each vertex and the worst of the
+interior points; ``requirements``, ``verdict``, ``derived`` and ``sweep.json`` are plausible
+numbers in their documented shapes.
 """
 
 from __future__ import annotations
 
 import copy
 import json
+import warnings
 from functools import cache
 from pathlib import Path
 
 import control
 import numpy as np
+from scipy import signal
 from scipy.signal import lfilter
 
 from designer.artifacts import to_jsonable
@@ -112,9 +124,49 @@ def _model(i: int, name: str, a, b, rng: np.random.Generator) -> dict:
                        "dc_gain": an.dc_gain, "stable": an.stable,
                        "minimum_phase": an.minimum_phase, "integrator": an.integrator},
         "bode": {"w": w.tolist(), "mag_db": (20 * np.log10(mag)).tolist(),
-                 "phase_deg": phase.tolist()},
+                 "phase_deg": phase.tolist(), **_bode_band(a, b, w, phase, rng)},
+        "spectral": _welch(u, y),
+        "delay_samples": 0,
+        "dead_time_s": 0.0,
+        "ranges": {"u_min": float(u.min()), "u_max": float(u.max()), "y_min": float(y.min()),
+                   "y_max": float(y.max())},
+        "noise_std": 0.02,
         "warnings": ["asymmetric payload: lightly damped pair (zeta < 0.1)"] if i == 2 else [],
     }
+
+
+def _bode_band(a, b, w, phase_ref, rng: np.random.Generator, draws: int = 60) -> dict:
+    """Min/max Bode over ARX parameter draws (independent normal, a_std / b_std of the
+    fixture); the continuous (Tustin) response at w is the discrete one at the warped
+    frequency (2/dt) atan(w dt / 2)."""
+    a_std, b_std = np.array([0.004, 0.006, 0.003]), np.array([0.0004, 0.0])
+    wd = 2.0 / DT * np.arctan(w * DT / 2.0)
+    z = np.exp(1j * wd * DT)
+    mags, phases = [], []
+    for _ in range(draws):
+        aa = np.asarray(a) + a_std * rng.normal(size=3)
+        bb = np.asarray(b) + b_std * rng.normal(size=2)
+        g = np.polyval(bb[::-1], 1 / z) / np.polyval(np.r_[1.0, aa][::-1], 1 / z)
+        ph = np.degrees(np.unwrap(np.angle(g)))
+        ph += 360.0 * np.round((phase_ref[0] - ph[0]) / 360.0)
+        mags.append(20 * np.log10(np.abs(g)))
+        phases.append(ph)
+    mags, phases = np.array(mags), np.array(phases)
+    return {"mag_db_lo": mags.min(0).tolist(), "mag_db_hi": mags.max(0).tolist(),
+            "phase_deg_lo": phases.min(0).tolist(), "phase_deg_hi": phases.max(0).tolist()}
+
+
+def _welch(u: np.ndarray, y: np.ndarray) -> dict:
+    """Non-parametric estimate G = P_uy / P_uu with the coherence (scipy.signal)."""
+    fs = 1.0 / DT
+    f, puy = signal.csd(u, y, fs=fs, nperseg=256)
+    _, puu = signal.welch(u, fs=fs, nperseg=256)
+    _, coh = signal.coherence(u, y, fs=fs, nperseg=256)
+    keep = f > 0
+    g = puy[keep] / puu[keep]
+    return {"w": (2 * np.pi * f[keep]).tolist(), "mag_db": (20 * np.log10(np.abs(g))).tolist(),
+            "phase_deg": np.degrees(np.unwrap(np.angle(g))).tolist(),
+            "coherence": coh[keep].tolist(), "method": "Welch, Hann 256, 50 % overlap"}
 
 
 def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
@@ -184,7 +236,7 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                        "weights": rng.dirichlet(np.ones(3)).tolist()})
     scenarios = [
         {"name": "step", "kind": "step", "amplitude_deg": 5.0, "frequency_hz": None,
-         "noise_std": 0.05, "duration_s": dur},
+         "noise_std": 0.05, "duration_s": dur, "onset_s": 1.0},
         {"name": "sine", "kind": "sine", "amplitude_deg": 5.0, "frequency_hz": 0.055,
          "noise_std": 0.05, "duration_s": dur},
     ]
@@ -247,10 +299,122 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                        "observer": {"order": 3, "lambda": [10.0, 20.0, 40.0, 10.0], "L": 50.0,
                                     "discretization": "taylor"},
                        "b0_source": "C A^2 B of the no-payload model"},
-        "verdict": {c["name"]: {"diverged": 0, "runs": len(plants) * len(scenarios),
-                                "ok": True} for c in controllers},
+        "verdict": _verdict(plants, scenarios),
+        "requirements": [dict(r) for r in REQUIREMENTS],
+        **_loops(models, plants),
+        "derived": dict(DERIVED),
         "warnings": ["RFL: observer gain L below the estimated drift-derivative bound"],
     }
+
+
+#: the requirements of the fixture (list form of validation.requirements)
+REQUIREMENTS = (
+    {"requirement": "rejection_time_s", "scenario": "step", "limit": 2.5,
+     "rule": "4 / alpha of the requested region (alpha = 0.5 1/s) + 0.5 s margin, capped by the "
+             "run length"},
+    {"requirement": "peak_error", "scenario": "step", "limit": 6.0,
+     "rule": "1.2 x the step amplitude (5)"},
+    {"requirement": "overshoot_percent", "scenario": "step", "limit": 20.0,
+     "rule": "default 20 % of the step"},
+    {"requirement": "error_amplitude", "scenario": "sine", "limit": 1.0,
+     "rule": "20 % of the sine disturbance amplitude"},
+    {"requirement": "saturated_fraction", "scenario": None, "limit": 0.05,
+     "rule": "actuator budget: at most 5 % of the samples at a limit"},
+    {"requirement": "disk_margin", "scenario": None, "limit": 0.3, "sense": "min",
+     "rule": "symmetric disk margin of the loop broken at the plant input"},
+)
+
+#: every derived default with its rule (validation.derived, mapping form)
+DERIVED = {
+    "lmi.region.alpha": {"value": 0.5, "rule": "4 / (slowest wanted settling time 8 s)"},
+    "lmi.region.disk_radius": {"value": 40.0,
+                               "rule": "0.4 x the Nyquist frequency of the controller (pi/dt)"},
+    "lmi.region.min_damping": {"value": 0.3, "rule": "largest damping every vertex allows"},
+    "lmi.observer.alpha": {"value": 2.0, "rule": "4 x lmi.region.alpha"},
+    "validation.step_amplitude": {"value": 5.0, "rule": "25 % of the recorded output range"},
+    "validation.sine_frequency_hz": {"value": 0.055,
+                                     "rule": "a tenth of the closed-loop bandwidth"},
+    "units.output": {"value": "deg", "rule": "config units.output"},
+}
+
+
+def _verdict(plants: list[dict], scenarios: list[dict]) -> dict:
+    fail = [{"requirement": "disk_margin", "scenario": "", "plant": "asymmetric",
+             "value": 0.0, "limit": 0.3},
+            {"requirement": "oscillation", "scenario": "sine", "plant": "asymmetric",
+             "value": 1.023, "limit": 1.0},
+            {"requirement": "rejection_time_s", "scenario": "step", "plant": "interior 2",
+             "value": 2.71, "limit": 2.5}]
+    return {
+        "LMI": {"pass": True, "failed": [], "runs": len(plants) * len(scenarios),
+                "diverged": 0, "worst": {"plant": "asymmetric", "requirement": "disk_margin",
+                                         "value": 0.547, "limit": 0.3}},
+        "RFL": {"pass": False, "failed": fail, "runs": len(plants) * len(scenarios),
+                "diverged": 0, "worst": {"plant": "asymmetric", "requirement": "oscillation",
+                                         "scenario": "sine", "value": 1.023, "limit": 1.0}},
+    }
+
+
+LOOP_DT = 0.01
+
+
+def _controllers_z() -> dict[str, control.TransferFunction]:
+    """The two sampled loops of the fixture (u = -K(z) y, loop L = K G at the plant input)."""
+    s = control.tf("s")
+    return {"LMI": control.c2d(-2.0 * (s + 2) / (s + 0.05) / (s / 30 + 1), LOOP_DT, "tustin"),
+            "RFL": control.tf([-20.0], [1.0], LOOP_DT)}
+
+
+def _plant_ss(models: list[dict], weights) -> control.StateSpace:
+    mats = [sum(w * np.array(m["continuous"][k]) for w, m in zip(weights, models, strict=True))
+            for k in ("A", "B", "C", "D")]
+    return control.c2d(control.ss(*mats), LOOP_DT, "zoh")
+
+
+def _loop_entry(K, G, label: str, w: np.ndarray) -> tuple[dict, dict, dict]:
+    L = K * G
+    resp = np.squeeze(control.frequency_response(L, w).complex)
+    kr = np.squeeze(control.frequency_response(K, w).complex)
+    S = 1.0 / (1.0 + resp)
+    T = resp * S
+    KS = kr * S
+    gm, pm, _, _, _, wc = control.stability_margins(control.frd(resp, w))
+    dm = float(control.disk_margins(L, w)[0])
+    delay = float(np.radians(pm) / wc) if np.isfinite(pm) and pm > 0 and wc > 0 else \
+        (float("inf") if not np.isfinite(pm) else 0.0)
+    rob = {"plant": label, "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and
+           gm > 0 else float("inf"), "phase_margin_deg": float(pm), "disk_margin": dm,
+           "delay_margin_s": delay, "peak_S": float(np.abs(S).max()),
+           "peak_T": float(np.abs(T).max()), "peak_KS": float(np.abs(KS).max())}
+    db = lambda x: (20 * np.log10(np.abs(x))).tolist()  # noqa: E731
+    freq = {"plant": label, "w": w.tolist(), "L_mag_db": db(resp),
+            "L_phase_deg": np.degrees(np.unwrap(np.angle(resp))).tolist(),
+            "S_mag_db": db(S), "T_mag_db": db(T), "KS_mag_db": db(KS)}
+    cl = control.feedback(G, K)
+    poles = {"plant": label, "poles": _complex_list(cl.poles())}
+    return rob, freq, poles
+
+
+def _loops(models: list[dict], plants: list[dict]) -> dict:
+    """validation.robustness / frequency / z_poles of every vertex and the worst interior."""
+    w = np.logspace(-2, np.log10(np.pi / LOOP_DT), 240)[:-1]
+    out = {"robustness": {}, "frequency": {}, "z_poles": {}}
+    with warnings.catch_warnings():
+        # python-control notes its frd fallback on lightly damped loops; the numbers stand
+        warnings.simplefilter("ignore", UserWarning)
+        for name, K in _controllers_z().items():
+            entries = []
+            for p in plants:
+                entries.append(_loop_entry(K, _plant_ss(models, p["weights"]), p["label"], w))
+            kinds = [p["kind"] for p in plants]
+            vert = [e for e, k in zip(entries, kinds, strict=True) if k == "vertex"]
+            inter = [e for e, k in zip(entries, kinds, strict=True) if k == "interior"]
+            worst = min(inter, key=lambda e: e[0]["disk_margin"])
+            for e in (*vert, worst):
+                out["robustness"].setdefault(name, []).append(e[0])
+                out["frequency"].setdefault(name, []).append(e[1])
+                out["z_poles"].setdefault(name, []).append(e[2])
+    return out
 
 
 def _gains(models: list[dict], syn: dict) -> dict:
@@ -272,7 +436,9 @@ def _gains(models: list[dict], syn: dict) -> dict:
         "provenance": {"tool": "robust-designer", "tool_version": "0.1.0",
                        "created": "2026-12-14T05:00:00Z", "config_path": "platform.toml",
                        "config": {"name": "fixture platform", "controller.dt": 0.01,
+                                  "units.input": "V", "units.output": "deg",
                                   "lmi.region.alpha": REGION["alpha"],
+                                  "lmi.objective.hinf_weight": 1.0,
                                   "rfl.poles": [-8.0, -10.0, -12.0]},
                        "recordings": [{"name": m["name"], "path": m["source"]["path"],
                                        "sha256": m["source"]["sha256"],
@@ -299,6 +465,75 @@ def _build(seed: int) -> str:
 def full_artifacts(seed: int = 0) -> dict:
     """All four artifacts (a fresh deep copy each call): kind -> JSON dict."""
     return copy.deepcopy(json.loads(_build(seed)))
+
+
+#: the sweep of the fixture: lmi.region.alpha x lmi.objective.hinf_weight
+SWEEP_ALPHA = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0)
+SWEEP_WEIGHT = (1.0, 10.0)
+
+
+def sweep_artifact() -> dict:
+    """A ``sweep.json`` in the documented shape: ``points[i].{params, status, bounds, verdict,
+    worst}`` over a 6 x 2 grid; the fastest region is infeasible; the point equal to the
+    fixture's configuration (alpha 0.5, weight 1) is the chosen design."""
+    points = []
+    for alpha in SWEEP_ALPHA:
+        for wgt in SWEEP_WEIGHT:
+            params = {"lmi.region.alpha": alpha, "lmi.objective.hinf_weight": wgt}
+            if alpha >= 3.0:
+                points.append({"params": params, "status": "infeasible",
+                               "bounds": {"hinf": None, "h2": None}, "verdict": None,
+                               "worst": None})
+                continue
+            hinf = 0.02 * (1 + alpha) ** 1.5 / wgt ** 0.2
+            tv = 300.0 * (1 + alpha) ** 2 * (1 + 0.2 / wgt)
+            rej = 4.6 / (alpha + 0.3) + 0.2
+            noise = 5.0 * (1 + alpha) ** 1.7 * (1 + 0.1 * wgt)
+            ok = rej <= 6.0 and tv <= 3000.0
+            points.append({"params": params, "status": "certified",
+                           "bounds": {"hinf": hinf, "h2": 3.1 * hinf},
+                           "verdict": {"LMI": {"pass": ok}, "RFL": {"pass": True}},
+                           "worst": {"control_tv": tv, "rejection_time_s": rej,
+                                     "noise_to_control_gain": noise}})
+    return {"schema_version": 1, "params": {"lmi.region.alpha": list(SWEEP_ALPHA),
+                                            "lmi.objective.hinf_weight": list(SWEEP_WEIGHT)},
+            "points": points, "warnings": []}
+
+
+def gains_v2(art: dict) -> dict:
+    """The fixture's gains.json in the shape of SPEC.md decision C (schema_version 2)."""
+    g = copy.deepcopy(art["gains"])
+    syn = art["synthesis"]
+    n = len(syn["K"][0])
+    doc = {
+        "schema_version": 2, "dt": g["dt"],
+        "units": {"input": "V", "output": "deg", "time": "s"},
+        "operating_point": {"u0": 0.01, "y0": -0.2, "rule": "mean of the recordings"},
+        "actuator": g["actuator"], "sensor": {"y_min": -40.0, "y_max": 40.0},
+        "plant_basis": g["plant_basis"],
+        "lmi": {"status": syn["status"], "domain": "discrete",
+                "domain_reason": "controller dt 0.01 s is 6 % of the fastest closed-loop time "
+                                 "constant",
+                "stages": {"synthesis": "certified", "observer": "certified",
+                           "deployed_loop": "certified (common quadratic Lyapunov function)"},
+                "bounds": syn["bounds"],
+                "controller": {"F": np.eye(n + 1).tolist(), "Gu": [[0.0]] * (n + 1),
+                               "Gy": [[0.1]] * (n + 1), "K": [syn["K"][0] + [0.0]],
+                               "integrator": {"Kq": -0.4}, "anti_windup": "conditional"},
+                "design": {"K": syn["K"], "L": syn["observer"]["L"], "region": syn["region"]}},
+        "rfl": {**g["rfl"], "status": "certified"},
+        "verdict": {"LMI": {"pass": True, "failed": [], "worst": "asymmetric"}},
+        "certificate": {"lmi": {"plants": "the whole polytope (3 vertices)",
+                                "loop": "sampled output feedback with observer and integrator",
+                                "method": "common quadratic Lyapunov function",
+                                "max_eig": -1.2e-4}, "rfl": None},
+        "provenance": g["provenance"],
+    }
+    body = json.dumps(to_jsonable(doc), sort_keys=True, separators=(",", ":"))
+    import hashlib
+
+    doc["checksum"] = {"algorithm": "sha256", "value": hashlib.sha256(body.encode()).hexdigest()}
+    return doc
 
 
 def write_run(run_dir: Path, artifacts: dict) -> Path:

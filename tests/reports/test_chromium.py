@@ -1,7 +1,9 @@
-"""Render the fixture report in headless Chromium: no console error, every figure, screenshot.
+"""Render the fixture report in headless Chromium: no console error, every figure, screenshots.
 
 Skipped, with the reason, when Chromium is not installed (Debian package ``chromium``).
-The screenshot is saved as ``test-artifacts/report-fixture.png`` at the repository root.
+Screenshots are saved in ``test-artifacts/`` at the repository root: the top of the page
+(``report-fixture.png``) and one image per section (``report-<section>.png``), cut from one
+full-height screenshot at the section boundaries the page itself reports.
 """
 
 from __future__ import annotations
@@ -19,9 +21,9 @@ from pathlib import Path
 
 import pytest
 
-from reports.html import render_report
+from reports.html import SECTIONS, render_report
 
-from .fixtures import full_artifacts, write_run
+from .fixtures import full_artifacts, sweep_artifact, write_run
 from .test_html import _expected_figure_ids
 
 CHROMIUM = next((p for p in (os.environ.get("CHROMIUM"), shutil.which("chromium"),
@@ -57,6 +59,10 @@ window.addEventListener('load', () => {
     drawn: svgs.filter(s => { const b = s.getBoundingClientRect();
                               return b.width > 100 && b.height > 100; }).length,
     sections: [...document.querySelectorAll('section')].map(s => s.id),
+    boxes: [...document.querySelectorAll('section')].map(s => {
+      const b = s.getBoundingClientRect();
+      return [s.id, Math.floor(b.top + window.scrollY), Math.ceil(b.height)]; }),
+    height: Math.ceil(document.documentElement.scrollHeight),
   };
   const pre = document.createElement('pre');
   pre.id = 'probe';
@@ -115,9 +121,24 @@ def _console_lines(stderr: str) -> list[str]:
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("chromium")
-    art = full_artifacts()
+    art = {**full_artifacts(), "sweep": sweep_artifact()}
     run = write_run(tmp / "run", art)
-    return tmp, render_report(run), _expected_figure_ids(art)
+    return tmp, render_report(run, workers=1), _expected_figure_ids(art)
+
+
+def _probe_run(tmp: Path, report: Path) -> tuple[dict, list[str], subprocess.CompletedProcess]:
+    # the report's CSP forbids scripts; the probe copy drops it to run the instrumentation
+    text = report.read_text(encoding="utf-8")
+    text, n_csp = re.subn(r'<meta http-equiv="Content-Security-Policy"[^>]*>', "", text)
+    assert n_csp == 1
+    probe_copy = report.with_name("report-probe.html")
+    probe_copy.write_text(text.replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
+    # served over local HTTP so that the server sees every request the page makes
+    with _serve(report.parent) as (base, requested):
+        res = _chromium(tmp, f"{base}/{probe_copy.name}", "--dump-dom",
+                        "--window-size=1200,3000")
+    assert res.returncode == 0, res.stderr[-2000:]
+    return _probe(res.stdout), [p for p in requested if p != "/favicon.ico"], res
 
 
 def test_report_loads_without_console_errors_and_with_every_figure(rendered):
@@ -133,25 +154,13 @@ def test_report_loads_without_console_errors_and_with_every_figure(rendered):
 
 def test_probe_sees_no_error_no_resource_load_and_drawn_figures(rendered):
     tmp, report, expected = rendered
-    # the report's CSP forbids scripts; the probe copy drops it to run the instrumentation
-    text = report.read_text(encoding="utf-8")
-    text, n_csp = re.subn(r'<meta http-equiv="Content-Security-Policy"[^>]*>', "", text)
-    assert n_csp == 1
-    probe_copy = report.with_name("report-probe.html")
-    probe_copy.write_text(text.replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
-    # served over local HTTP so that the server sees every request the page makes
-    with _serve(report.parent) as (base, requested):
-        res = _chromium(tmp, f"{base}/{probe_copy.name}", "--dump-dom",
-                        "--window-size=1200,3000")
-    assert res.returncode == 0, res.stderr[-2000:]
-    probe = _probe(res.stdout)
-    assert [p for p in requested if p != "/favicon.ico"] == [f"/{probe_copy.name}"]
+    probe, requested, res = _probe_run(tmp, report)
+    assert requested == ["/report-probe.html"]
     assert probe["errors"] == []
     assert probe["resources"] == []  # nothing fetched: no network, no file, no font
     assert probe["figures"] == expected
     assert probe["svgs"] == probe["drawn"] == len(expected)
-    assert probe["sections"] == ["summary", "recordings", "identification", "models", "lmi",
-                                 "rfl", "validation", "warnings", "provenance"]
+    assert probe["sections"] == [a for a, _ in SECTIONS]
     assert _console_lines(res.stderr) == []
 
 
@@ -168,6 +177,36 @@ def test_screenshot_is_saved_as_a_test_artifact(rendered):
     assert data[:8] == PNG_MAGIC
     width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
     assert (width, height) == (1200, 3000)
+
+
+#: longest full-page screenshot taken (px); the fixture report is about 30 000 px tall
+MAX_SHOT = 60000
+
+
+def test_every_section_is_screenshotted_as_a_test_artifact(rendered):
+    from PIL import Image  # matplotlib depends on Pillow
+
+    tmp, report, _ = rendered
+    probe, _, _ = _probe_run(tmp, report)
+    height = min(probe["height"], MAX_SHOT)
+    full = tmp / "full.png"
+    res = _chromium(tmp, report.as_uri(), f"--screenshot={full}",
+                    f"--window-size=1200,{height}", "--hide-scrollbars")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert _console_lines(res.stderr) == []
+    ARTIFACT_DIR.mkdir(exist_ok=True)
+    with Image.open(full) as im:
+        assert im.size == (1200, height)
+        for sid, top, h in probe["boxes"]:
+            assert h > 40, sid
+            shot = ARTIFACT_DIR / f"report-{sid}.png"
+            im.crop((0, max(0, top - 8), 1200, min(height, top + h + 8))).save(shot)
+            with Image.open(shot) as part:
+                # something is drawn: not a blank page
+                lo, hi = part.convert("L").getextrema()
+                assert lo < 100 and hi > 200, sid
+    assert {p.name for p in ARTIFACT_DIR.glob("report-*.png")} >= {
+        f"report-{a}.png" for a, _ in SECTIONS}
 
 
 def test_the_checks_catch_a_broken_page(tmp_path):
