@@ -360,7 +360,11 @@ def requirements(val: Mapping) -> list[Requirement]:
 
 @dataclass(frozen=True)
 class Verdict:
-    """One controller's verdict. ``passed`` is ``None`` when the artifact does not say."""
+    """One controller's verdict. ``passed`` is ``None`` when the artifact does not say.
+
+    ``legacy`` marks the verdict of the earlier artifacts (``{ok, runs, diverged}``): it only
+    says that no run diverged, no performance requirement was checked.
+    """
 
     controller: str
     passed: bool | None
@@ -368,6 +372,16 @@ class Verdict:
     worst: Any
     runs: float | None = None
     diverged: float | None = None
+    legacy: bool = False
+
+    @property
+    def label(self) -> str:
+        """``"pass"``, ``"FAIL"``, ``"bounded"`` / ``"diverged"`` (legacy) or ``"n/a"``."""
+        if self.passed is None:
+            return "n/a"
+        if self.legacy:
+            return "bounded" if self.passed else "diverged"
+        return "pass" if self.passed else "FAIL"
 
 
 def verdicts(val: Mapping, gains: Mapping | None = None) -> dict[str, Verdict]:
@@ -382,8 +396,10 @@ def verdicts(val: Mapping, gains: Mapping | None = None) -> dict[str, Verdict]:
         p = v.get("pass", v.get("ok", v.get("passed")))
         failed = tuple(d(f) if isinstance(f, Mapping) else {"requirement": text(f)}
                        for f in l(v.get("failed"))[:1000])
+        legacy = "pass" not in v and "passed" not in v and "ok" in v
         out[text(name)] = Verdict(text(name), p if isinstance(p, bool) else None, failed,
-                                  v.get("worst"), num(v.get("runs")), num(v.get("diverged")))
+                                  v.get("worst"), num(v.get("runs")), num(v.get("diverged")),
+                                  legacy)
     return out
 
 

@@ -201,14 +201,14 @@ def _plain(v: float, _pos: Any = None) -> str:
     return f"{v:g}"
 
 
-def _log_ticks(axis) -> None:
+def _log_ticks(axis, length_in: float) -> None:
     """Plain-text labels on a log axis (parse_math is off: no ``$10^{k}$``), with 1-2-5
-    labels when the axis spans at most two decades."""
+    labels when there is room for them (three labels per decade need about an inch)."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     lo, hi = axis.get_view_interval()
     decades = math.log10(hi / lo) if lo > 0 and hi > lo else 3.0
-    if decades <= 1.2:
+    if decades * 1.0 <= length_in:
         axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
         axis.set_minor_locator(LogLocator(base=10.0, subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0)))
     else:
@@ -395,9 +395,12 @@ def panels(spec: Mapping) -> Any:
             ax.yaxis.set_major_locator(_linear_locator())
         if p.get("hide_xticklabels"):
             ax.tick_params(labelbottom=False)
-        for axis, logged in ((ax.xaxis, p.get("xlog")), (ax.yaxis, p.get("ylog"))):
+        for axis, logged, length in ((ax.xaxis, p.get("xlog"), _axes_width(ax, width)),
+                                     (ax.yaxis, p.get("ylog"), _axes_height(ax, height) / 2)):
             if logged:
-                _log_ticks(axis)
+                _log_ticks(axis, length)
+        if p.get("yticks") is not None:
+            ax.set_yticks([float(v) for v in p["yticks"]])
         pos = p.get("legend")
         if pos == "right":
             h, lab = ax.get_legend_handles_labels()

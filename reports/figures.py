@@ -632,7 +632,7 @@ def model_data_figure(model: Mapping, *, index: int = 0,
               {"title": "phase", "ylabel": "phase [deg]", "xlog": True, "items": ph_items,
                "sharex": 0, "ylim": ylim_of(ph_lines), "hide_xticklabels": True},
               {"title": "coherence", "ylabel": "γ²", "xlabel": "frequency [rad/s]",
-               "xlog": True, "sharex": 0, "ylim": [0.0, 1.05],
+               "xlog": True, "sharex": 0, "ylim": [0.0, 1.05], "yticks": [0.0, 0.5, 1.0],
                "items": [_line(est["w"], est["coh"], color="#222222", width=1.0,
                                gid="coherence"),
                          {"type": "hline", "value": COHERENCE_OK, "color": LIMIT, "style": "--",
@@ -1178,8 +1178,7 @@ def response_figures(validation: Mapping | None, *, actuator: Mapping | None = N
             if off:
                 notes.insert(0, "limit " + ", ".join(f"{x:g}" for x in off) + " off scale")
             ulim = _lim(uvals, pad=0.08)
-            status = ("FAIL" if failed else "pass" if vd is not None and vd.passed else
-                      "no verdict")
+            status = vd.label if vd is not None else "no verdict"
             sub = ""
             if failed and fails_here:
                 sub = "Fails here: " + "; ".join(

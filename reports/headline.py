@@ -54,6 +54,17 @@ class HeadlineRow:
     failed_requirements: tuple[str, ...]
     worst: str
     margins: dict[str, tuple[float | None, str]]
+    legacy: bool = False
+
+    @property
+    def label(self) -> str:
+        """``pass`` / ``FAIL``; ``bounded`` / ``diverged`` for a legacy verdict (only the
+        divergence of runs was checked); ``n/a``."""
+        if self.passed is None:
+            return "n/a"
+        if self.legacy:
+            return "bounded" if self.passed else "diverged"
+        return "pass" if self.passed else "FAIL"
 
 
 def worst_text(worst: Any) -> str:
@@ -115,7 +126,8 @@ def headline_rows(validation: Mapping | None, gains: Mapping | None = None) -> l
         reqs = tuple(dict.fromkeys(D.text(f.get("requirement")) for f in failed
                                    if f.get("requirement") is not None))
         rows.append(HeadlineRow(name, v.passed if v else None, len(failed), reqs,
-                                worst_text(v.worst) if v else "", margins))
+                                worst_text(v.worst) if v else "", margins,
+                                v.legacy if v else False))
     return rows
 
 
@@ -128,7 +140,8 @@ def format_headline(validation: Mapping | None, gains: Mapping | None = None) ->
             "|KS|max", "worst plant"]
     lines = []
     for r in rows:
-        verdict = {True: "pass", False: f"FAIL({r.n_failed})", None: "-"}[r.passed]
+        verdict = r.label + (f"({r.n_failed})" if r.passed is False and not r.legacy
+                             else "") if r.passed is not None else "-"
         m = r.margins
         lines.append([r.controller, verdict] + [_fmt(m[k][0]) for k in (
             "gain_margin_db", "phase_margin_deg", "disk_margin", "delay_margin_s", "peak_S",

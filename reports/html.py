@@ -147,6 +147,15 @@ def _ok(v: Any) -> Html:
     return _badge("n/a", "na")
 
 
+def _verdict_badge(v: Any) -> Html:
+    """A controller verdict; a legacy one (divergence only) is neutral when bounded."""
+    if v is None or getattr(v, "passed", None) is None:
+        return _badge("n/a", "na")
+    if v.legacy:
+        return _badge(v.label, "na" if v.passed else "bad")
+    return _ok(v.passed)
+
+
 def _table(headers: Sequence[str], rows: Iterable[Sequence[Any]], *, cls: str = "",
            caption: str | None = None) -> Html:
     head = "".join(f"<th>{_e(h)}</th>" for h in headers)
@@ -334,7 +343,7 @@ def _headline_table(art: Mapping) -> Html:
     with_worst = any(r.worst for r in rows)
     out = []
     for r in rows:
-        verdict = _ok(r.passed)
+        verdict = _verdict_badge(r)
         if r.passed is False and r.n_failed:
             verdict = Html(verdict + " " + _small(f"{r.n_failed} failed: "
                                                   + ", ".join(r.failed_requirements[:4])))
@@ -442,7 +451,7 @@ def _section_verdict(art: Mapping, figs: _Figures) -> Html:
     scenarios = [d(s) for s in l(val.get("scenarios"))[:50]]
     for c in controllers:
         v = verdicts.get(c)
-        parts.append(f"<h3>{_e(c)} {_ok(v.passed if v else None)}</h3>")
+        parts.append(f"<h3>{_e(c)} {_verdict_badge(v)}</h3>")
         if v is None:
             parts.append(_missing(f"No verdict for {c} in validation.json."))
         else:
@@ -456,7 +465,7 @@ def _section_verdict(art: Mapping, figs: _Figures) -> Html:
                     p = text(f.get("plant"))
                     return (p != wp, D.kind_of(p, kinds) == "interior", p)
 
-                rows = [[text(f.get("requirement")), text(f.get("scenario")),
+                rows = [[_req_name(f.get("requirement")), text(f.get("scenario")),
                          text(f.get("plant")), f.get("value"), f.get("limit")]
                         for f in sorted(v.failed, key=order)[:200]]
                 parts.append(_table(["requirement", "scenario", "plant", "value", "limit"],
@@ -465,7 +474,7 @@ def _section_verdict(art: Mapping, figs: _Figures) -> Html:
                                             "first"))
                 if len(v.failed) > 200:
                     parts.append(_missing(f"… and {len(v.failed) - 200} more."))
-            elif v.passed is not None and reqs:
+            elif v.passed is not None and reqs and not v.legacy:
                 parts.append("<p>Every requirement holds on every plant.</p>" if v.passed else
                              "<p>Failed (no failed check listed).</p>")
             elif v.passed is not None:
@@ -495,10 +504,16 @@ def _section_verdict(art: Mapping, figs: _Figures) -> Html:
             name = text(cm.get("name"))
             v = verdicts.get(name)
             crow.append([name, text(cm.get("description")), v.runs if v else None,
-                         v.diverged if v else None, _ok(v.passed if v else None)])
+                         v.diverged if v else None, _verdict_badge(v)])
         parts.append(_table(["controller", "description", "runs", "diverged", "verdict"],
                             crow, cls="compact"))
     return Html("".join(parts))
+
+
+def _req_name(name: Any) -> str:
+    n = text(name)
+    label = D.REQUIREMENT_LABELS.get(n, (n,))[0]
+    return n if label == n else f"{label} ({n})"
 
 
 def _unit_of(r: D.Requirement, un: D.Units) -> str:
@@ -586,18 +601,17 @@ _SINE_ROWS = (("error_amplitude", "Error amplitude"),
               ("control_tv", "Control total variation"))
 
 
-def _stat(val: Mapping, ctrl: str, scen: str, field: str) -> tuple[float, float] | None:
+def _stat(val: Mapping, ctrl: str, scen: str, field: str
+          ) -> tuple[float | None, float | None] | None:
     """(median, worst) of ``field``: from ``summary`` when given, else from ``metrics``."""
     for s in l(val.get("summary"))[:1000]:
         s = d(s)
         if text(s.get("controller")) == ctrl and text(s.get("scenario")) == scen:
             st = d(s.get(field))
             if st:
-                med = as_float_array([st.get("median")])
-                worst = as_float_array([st.get("worst")])
-                if isinstance(st.get("worst"), str) and st.get("worst") in ("inf", "Infinity"):
-                    worst = np.array([math.inf])
-                return float(med[0]), float(worst[0])
+                med = num(st.get("median"), allow_inf=True)
+                worst = num(st.get("worst"), allow_inf=True)
+                return med, worst
     vals = []
     for m in l(val.get("metrics"))[:100000]:
         m = d(m)

@@ -370,7 +370,7 @@ def test_validation_verdict_per_controller_and_infinite_worst_case(full, stub_dr
     doc = build_report(full)
     c = _parse(doc)
     (rows,) = [t["rows"] for t in c.tables if t["rows"] and t["rows"][0][-1] == "verdict"]
-    assert [r[-1] for r in rows[1:]] == ["pass", "FAIL"]
+    assert [r[-1] for r in rows[1:]] == ["pass", "diverged"]  # RFL: a legacy verdict
     assert [r[3] for r in rows[1:]] == ["0", "2"]
     step = _compare_tables(doc)[0]
     lmi_col = step[0].index("LMI")
@@ -577,3 +577,19 @@ def test_units_come_from_the_configuration_never_invented(full):
     del full["gains"]["provenance"]["config"]["units.output"]
     doc = build_report(full)
     assert "[deg]" not in _section(doc, "validation") and "u [V]" not in doc
+
+
+def test_a_legacy_verdict_is_not_shown_as_a_pass(full, stub_drawing):
+    # issue 9: {ok, runs, diverged} only says that no run diverged
+    full["validation"]["verdict"] = {"LMI": {"ok": True, "runs": 14, "diverged": 0},
+                                     "RFL": {"ok": False, "runs": 14, "diverged": 3}}
+    doc = build_report(full)
+    c = _parse(_section(doc, "summary"))
+    (rows,) = [t["rows"] for t in c.tables if "headline" in t["class"]]
+    assert [r[1] for r in rows[1:]] == ["bounded", "diverged"]
+    verdict = _section(doc, "verdict")
+    assert '<h3>LMI <span class="badge na">bounded</span></h3>' in verdict
+    assert "No run diverged (no performance requirement was checked)" in verdict
+    from reports import format_headline
+
+    assert "bounded" in format_headline(full["validation"]).splitlines()[1]
