@@ -587,7 +587,7 @@ def region_boundary_z(region: Mapping | None, dt: float) -> np.ndarray | None:
     if poly.shape[0] < 3:
         return np.zeros((0, 2))
     # step in s so that adjacent z points are close (|dz| ~ |z| dt |ds|)
-    dense = densify(poly, step=0.01 / dt, max_points=6000)
+    dense = densify(poly, step=0.02 / dt, max_points=1500)
     z = np.exp((dense[:, 0] + 1j * dense[:, 1]) * dt)
     return np.c_[z.real, z.imag]
 

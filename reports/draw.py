@@ -204,15 +204,15 @@ def _plain(v: float, _pos: Any = None) -> str:
 def _log_ticks(axis, length_in: float) -> None:
     """Plain-text labels on a log axis (parse_math is off: no ``$10^{k}$``), with 1-2-5
     labels when there is room for them (three labels per decade need about an inch)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, NullLocator
 
     lo, hi = axis.get_view_interval()
     decades = math.log10(hi / lo) if lo > 0 and hi > lo else 3.0
+    # few ticks: every tick is a set of artists to build and lay out
     if decades * 1.0 <= length_in:
         axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-        axis.set_minor_locator(LogLocator(base=10.0, subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0)))
+        axis.set_minor_locator(NullLocator())
     else:
-        # minor ticks at 2 and 5 only: each tick is a set of artists
         axis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
     axis.set_major_formatter(FuncFormatter(_plain))
     axis.set_minor_formatter(NullFormatter())

@@ -23,6 +23,7 @@ and more than one core.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import os
@@ -300,11 +301,31 @@ def _render_raw(draw: str, data: Any) -> tuple[str, tuple[str, ...]]:
     return svg, msgs
 
 
-def _pool_job(args: tuple[str, Any]) -> tuple[bool, Any]:
+def _pool_job(args: tuple[str, Any]) -> tuple[bool, Any, int, float]:
+    """Draw one figure: (ok, (svg, warnings) or error message, pid, CPU seconds)."""
+    import time
+
+    c0 = time.process_time()
     try:
-        return True, _render_raw(*args)
-    except Exception as exc:  # reported in the figure's place by the parent
-        return False, f"{type(exc).__name__}: {exc}"
+        ok, value = True, _render_raw(*args)
+    except Exception as exc:  # reported in the figure's place by the caller
+        ok, value = False, f"{type(exc).__name__}: {exc}"
+    return ok, value, os.getpid(), time.process_time() - c0
+
+
+#: what the last :func:`render_all` did: figures asked for, drawn, and the CPU seconds each
+#: drawing process spent (for benchmarks/bench_report.py)
+LAST_RENDER: dict[str, Any] = {}
+
+
+def _store(d: str, result: tuple[bool, Any, int, float], errors: dict[str, str]) -> None:
+    ok, value, pid, cpu = result
+    if ok:
+        _remember(d, value)
+    else:
+        errors[d] = value
+    per = LAST_RENDER.setdefault("cpu_s", {})
+    per[pid] = per.get(pid, 0.0) + cpu
 
 
 def _remember(key: str, value: tuple[str, tuple[str, ...]]) -> None:
@@ -383,11 +404,6 @@ def _pool_context():
     methods = mp.get_all_start_methods()
     if "fork" in methods and _os_thread_count() == 1:
         return mp.get_context("fork")
-    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
-    if main_file is not None and not os.path.exists(main_file):
-        # a forkserver child re-imports the caller's __main__ from its file: "<stdin>" has
-        # none, so the pool could not start
-        return None
     if "forkserver" in methods:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["matplotlib.figure", "matplotlib.backends.backend_svg",
@@ -404,6 +420,35 @@ def _warm() -> int:
     from . import draw  # noqa: F401
 
     return os.getpid()
+
+
+@contextlib.contextmanager
+def _main_not_reimported():
+    """Start worker processes without them re-running the caller's ``__main__``.
+
+    A forkserver (or spawn) child imports the parent's main module again unless the module
+    has neither a ``__spec__`` nor a ``__file__``; for a user's script without a
+    ``if __name__ == "__main__"`` guard that would run the script again in every worker.
+    The workers only draw (they unpickle reports.plotting._pool_job and plain data), so
+    main is hidden while they start (multiprocessing.spawn.get_preparation_data reads it
+    at that moment) and restored at once.
+    """
+    main = sys.modules.get("__main__")
+    if main is None:
+        yield
+        return
+    missing = object()
+    saved = {k: main.__dict__.get(k, missing) for k in ("__spec__", "__file__")}
+    try:
+        main.__dict__["__spec__"] = None
+        main.__dict__.pop("__file__", None)
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is missing:
+                main.__dict__.pop(k, None)
+            else:
+                main.__dict__[k] = v
 
 
 class FigurePool:
@@ -424,9 +469,10 @@ class FigurePool:
         from concurrent.futures import ProcessPoolExecutor
 
         try:
-            self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
-            for _ in range(self.workers):
-                self.executor.submit(_warm)
+            with _main_not_reimported():
+                self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+                # one warm-up job per worker: each submit starts a worker while none is idle
+                self._warm = [self.executor.submit(_warm) for _ in range(self.workers)]
         except OSError:
             self.executor = None
 
@@ -464,11 +510,15 @@ def render_all(jobs: Iterable[tuple[str, Any]], *, workers: int | None = None,
         the cache; :func:`render_svg` then returns them without drawing).
     """
     todo: dict[str, tuple[str, Any]] = {}
+    n = 0
     for draw, data in jobs:
+        n += 1
         d = digest(draw, data)
         if d not in _CACHE and d not in todo:
             todo[d] = (draw, data)
     errors: dict[str, str] = {}
+    LAST_RENDER.clear()
+    LAST_RENDER.update(figures=n, drawn=len(todo), cpu_s={}, parallel=False)
     if not todo:
         return errors
     own = None
@@ -479,9 +529,9 @@ def render_all(jobs: Iterable[tuple[str, Any]], *, workers: int | None = None,
     try:
         if pool is None or pool.executor is None:
             for d, job in todo.items():
-                ok, value = _pool_job(job)
-                (_remember(d, value) if ok else errors.__setitem__(d, value))
+                _store(d, _pool_job(job), errors)
             return errors
+        LAST_RENDER["parallel"] = True
         _run_in_pool(pool, todo, errors)
         return errors
     finally:
@@ -496,9 +546,9 @@ def _run_in_pool(pool: FigurePool, todo: dict[str, tuple[str, Any]],
     # biggest first: the pool stays busy until the end
     order = sorted(todo, key=lambda d: -_weight(todo[d][1]))
     try:
-        for d, (ok, value) in zip(order, pool.executor.map(_pool_job, [todo[d] for d in order],
-                                                           chunksize=1), strict=True):
-            (_remember(d, value) if ok else errors.__setitem__(d, value))
+        for d, result in zip(order, pool.executor.map(_pool_job, [todo[d] for d in order],
+                                                      chunksize=1), strict=True):
+            _store(d, result, errors)
     except (BrokenProcessPool, OSError) as exc:
         # the pool could not start or lost a worker: draw what is left here, and say so
         import warnings
@@ -510,8 +560,7 @@ def _run_in_pool(pool: FigurePool, todo: dict[str, tuple[str, Any]],
                       f"{exc}); drawing the {len(left)} remaining figure(s) in this process",
                       DesignerWarning, stacklevel=3)
         for d in left:
-            ok, value = _pool_job(todo[d])
-            (_remember(d, value) if ok else errors.__setitem__(d, value))
+            _store(d, _pool_job(todo[d]), errors)
 
 
 def _weight(data: Any) -> int:

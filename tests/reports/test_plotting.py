@@ -152,3 +152,26 @@ def test_warnings_of_the_drawing_reach_the_user_as_designer_warnings(monkeypatch
     spec = {"panels": [{"items": [{"type": "line", "x": [0, 1], "y": [0, 1]}]}]}
     with pytest.warns(DesignerWarning, match="report figure 'k': UserWarning: something"):
         plotting.render_svg("noisy", spec, "k")
+
+
+def test_a_script_without_a_main_guard_runs_once_with_the_pool(tmp_path):
+    # forkserver workers would re-run the caller's __main__; the pool hides it while they
+    # start, so a user's plain script is not executed again in every worker
+    from .fixtures import write_run
+
+    run = write_run(tmp_path / "run", {**full_artifacts(), "sweep": sweep_artifact()})
+    script = tmp_path / "user_script.py"
+    script.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(REPO)!r})\n"
+        "print('body', flush=True)\n"
+        "from reports import render_report, plotting\n"
+        f"render_report({str(run)!r}, workers=2)\n"
+        "print('workers', len(plotting.LAST_RENDER['cpu_s']), plotting.LAST_RENDER['parallel'])\n",
+        encoding="utf-8")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         check=True, env={"PATH": "/usr/bin:/bin", "REPORT_WORKERS": "2"})
+    lines = out.stdout.splitlines()
+    assert lines.count("body") == 1
+    assert lines[-1] == "workers 2 True"
+    assert "<figure id=" in (run / "report.html").read_text(encoding="utf-8")
