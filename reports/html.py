@@ -180,6 +180,12 @@ def _code(txt: str) -> Html:
     return Html(f"<code>{_e(txt)}</code>")
 
 
+def _path(p: Any) -> Html:
+    """A file path that may wrap anywhere (paths have no spaces to break at)."""
+    t = text(p)
+    return Html(f'<span class="path">{_e(t)}</span>') if t else Html("—")
+
+
 def _small(txt: str) -> Html:
     return Html(f'<span class="pl">{_e(txt)}</span>') if txt else Html("")
 
@@ -857,7 +863,7 @@ def _section_recordings(art: Mapping, figs: _Figures) -> Html:
     for i, m in enumerate(models):
         src = d(m.get("source"))
         sha = text(src.get("sha256"))
-        rows.append([_model_name(m, i), text(src.get("path")) or "—", src.get("samples"),
+        rows.append([_model_name(m, i), _path(src.get("path")), src.get("samples"),
                      src.get("duration_s"), m.get("dt"),
                      m.get("dead_time_s"), m.get("noise_std"),
                      Html(f'<code title="{_e(sha)}">{_e(sha[:12])}</code>') if sha else "—"])
@@ -1320,7 +1326,7 @@ def _section_provenance(art: Mapping, figs: _Figures, source: str | None) -> Htm
         if key in seen:
             return
         seen.add(key)
-        recs.append([role, text(src.get("path")) or "—", _code(text(src.get("sha256")) or "—")])
+        recs.append([role, _path(src.get("path")), _code(text(src.get("sha256")) or "—")])
 
     for r in l(prov.get("recordings"))[:200]:
         r = d(r)
@@ -1365,7 +1371,7 @@ th{background:#f3f3f6}.tcap{font-weight:600;margin:1em 0 -.5em}
 table.matrix td{border:none;padding:0 6px;font-family:ui-monospace,
  "DejaVu Sans Mono",monospace;text-align:right}table.compact{font-size:.82em}
 table.compare td:not(:first-child){text-align:right}
-.pl{color:var(--mut);font-size:.85em}
+.pl{color:var(--mut);font-size:.85em}.path{overflow-wrap:anywhere}
 .vbad{color:var(--bad);font-weight:700}.vok{color:var(--ok)}
 .badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:.85em;
  font-weight:600;color:#fff;background:#888}.badge.ok{background:var(--ok)}
