@@ -51,9 +51,6 @@ __all__ = ["DesignResult", "run_design", "write_design", "progress_display", "TH
 #: config asks for it (``rfl.compare_thesis``; the bundled example does).
 THESIS_RFL = {"relative_degree": 3, "poles": (-8.0, -10.0, -12.0), "lambda": (10.0, 20.0, 40.0, 10.0)}
 
-#: ω·dt below which sampling is negligible for the design and the continuous (thesis) path is
-#: chosen by ``lmi.domain = "auto"`` (when no model has dead time).
-CONTINUOUS_MAX_OMEGA_DT = 0.02
 
 
 @dataclass(frozen=True)
@@ -197,23 +194,24 @@ def _reduce(cfg: DesignConfig, models):
 # stage 2-3: domain, polytope, LMI synthesis, observer
 # ---------------------------------------------------------------------------------------
 def choose_domain(values: dict, models, derived) -> tuple[str, str]:
-    """``(domain, reason)``: the configured domain, or the automatic choice with its reason."""
+    """``(domain, reason)``: the configured domain, or the automatic choice with its reason.
+
+    The automatic choice is the discrete domain: the deployed controller is discrete, and a
+    design at its sample time (models resampled to it, dead time as delay states, z-plane
+    regions) is certified on exactly the polytope of the sampled models. The continuous domain
+    (Tustin models and s-plane regions, the thesis's path) is used when the config asks for it;
+    its deployed loop is certified on the convex hull of the sampled vertices and, by a grid with
+    explicit bounds, on the sampled images of the continuous polytope.
+    """
     dom = values["lmi.domain"]
     if dom != "auto":
         return dom, "set in the config (lmi.domain)"
-    dt = values["controller.dt"]
     delayed = [m.name for m in models if (getattr(m, "dead_time_s", 0.0) or 0.0) > 0]
+    reason = ("the deployed controller is discrete: designing at its sample time certifies the loop on "
+              "exactly the polytope of the sampled models")
     if delayed:
-        return "discrete", (f"model(s) {', '.join(delayed)} have dead time, which the discrete design keeps "
-                            "exactly as delay states")
-    speeds = [derived.values.get("_omega_target"), _num(values["lmi.region.alpha"])]
-    w = max((x for x in speeds if x), default=0.0)
-    if w * dt > CONTINUOUS_MAX_OMEGA_DT:
-        return "discrete", (f"the target closed-loop speed {w:.4g} rad/s times dt = {dt:g} s is "
-                            f"{w * dt:.3g} > {CONTINUOUS_MAX_OMEGA_DT}: sampling matters, design at the "
-                            "controller rate")
-    return "continuous", (f"no dead time and target speed x dt = {w * dt:.3g} <= {CONTINUOUS_MAX_OMEGA_DT}: "
-                          "sampling is negligible, the continuous (thesis) path is used")
+        reason += f", and model(s) {', '.join(delayed)} have dead time, kept exactly as delay states"
+    return "discrete", reason
 
 
 def _num(x):
@@ -393,22 +391,37 @@ def _centre_sampled(poly, dt):
     return SampledModel(A[:n, :n], Gamma, C[:, :n], J, dt, label="centre")
 
 
+_LOOP = ("the sampled output-feedback LMI loop as the runtime runs it (observer, error integrator and "
+         "input memory, saturation-free) at dt = {dt:g} s")
+
+
 def _loop_certificate(section, vertices, values, domain, labels):
-    """Certificate of the deployed loop over the polytope (analysis.loop)."""
-    from .analysis.loop import certify_affine_family, certify_sampled_continuous
-    from .control.deploy import closed_loop_matrix
+    """Proof that the deployed loop is stable on the whole polytope (:mod:`designer.analysis.loop`).
+
+    Discrete domain: the polytope *is* the convex hull of the sampled vertex models, the loop is
+    affine in them: a common or parameter-dependent quadratic Lyapunov function on the vertices
+    proves it. Continuous domain: the convex hull of the ZOH-sampled vertices is proved the same
+    way, and the sampled images of every plant of the continuous polytope by a grid with explicit
+    Lipschitz / curvature bounds between its points.
+    """
+    from .analysis.loop import certify_grid, certify_vertices, sampled_feedthrough_family
+    from .control.deploy import closed_loop_matrix, controller_state_space
 
     dt = values["controller.dt"]
+    loop = _LOOP.format(dt=dt)
     triples = _sampled_triples(vertices, dt, domain)
     Ms = [closed_loop_matrix(t, section, dt) for t in triples]
-    cert = certify_affine_family(Ms, labels=labels,
-                                 loop="sampled output-feedback LMI loop as the runtime runs it "
-                                      "(observer, integrator and input memory; no saturation)",
-                                 plants=f"the {domain} polytope of the {len(labels)} "
-                                        f"{'sampled vertex models' if domain == 'discrete' else 'ZOH-sampled vertex models'}")
+    hull = ("plant in the convex hull of the " + str(len(labels)) + " sampled vertex models ("
+            + ", ".join(labels) + ")")
+    cert = certify_vertices(np.array(Ms), loop=loop, plant_set=hull)
     extra = None
-    if domain == "continuous" and cert.proved:
-        extra = certify_sampled_continuous(vertices, section, dt=dt, labels=labels, P=cert.P)
+    if domain == "continuous":
+        Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
+        A, B, C, D = (np.array([v[i] for v in vertices]) for i in range(4))
+        fam = sampled_feedthrough_family(A, B, C, D, (Ac, By, Cc, Dy), dt)
+        extra = certify_grid(fam.M_of, fam.n_vertices, lipschitz=fam.lipschitz, curvature=fam.curvature,
+                             loop=loop, plant_set="the ZOH-sampled image of every plant of the continuous "
+                                                  "polytope of the " + str(len(labels)) + " identified models")
     return cert, extra, Ms
 
 
@@ -417,13 +430,14 @@ def _robustness(section, plants, values):
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
 
-    ctrl = controller_state_space(section, values["controller.dt"])
+    dt = values["controller.dt"]
+    Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
     rows, curves, poles = [], [], []
     for lab, triple in plants:
-        m = loop_margins(triple, ctrl, dt=values["controller.dt"])
-        rows.append({"plant": lab, **m.figures()})
-        curves.append({"plant": lab, **m.curves()})
-        poles.append({"plant": lab, "poles": m.closed_loop_poles})
+        m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab)
+        rows.append(m.robustness_row())
+        curves.append(m.frequency_row())
+        poles.append(m.z_poles_row())
     return rows, curves, poles
 
 
@@ -590,21 +604,22 @@ def _controllers(gains: dict, rfl: dict, thesis: dict | None):
 # ---------------------------------------------------------------------------------------
 # run
 # ---------------------------------------------------------------------------------------
-def _lmi_status(res, obs, cert) -> tuple[str, dict]:
+def _lmi_status(res, obs, cert, extra=None) -> tuple[str, dict]:
+    proved = cert is not None and cert.proved and (extra is None or extra.proved)
     stages = {"synthesis": res.status, "observer": obs.status,
-              "deployed_loop": "not checked" if cert is None else ("proved" if cert.proved else "not proved")}
+              "deployed_loop": "not checked" if cert is None else ("proved" if proved else "not proved")}
     if res.status != "certified":
         status = res.status
     elif obs.status != "certified":
         status = "uncertified" if obs.status in ("uncertified", "infeasible") else obs.status
-    elif cert is None or not cert.proved:
+    elif not proved:
         status = "uncertified"
     else:
         status = "certified"
     return status, stages
 
 
-def _failure_line(lmi_sec, verdicts, res, obs, cert) -> str | None:
+def _failure_line(lmi_sec, verdicts, res, obs, cert, extra=None) -> str | None:
     """One line naming the check that failed, with its value (None when the design holds)."""
     if lmi_sec["status"] != "certified":
         if res.status != "certified":
@@ -616,8 +631,8 @@ def _failure_line(lmi_sec, verdicts, res, obs, cert) -> str | None:
         if obs.status != "certified":
             hints = (obs.diagnostics or {}).get("suggestions") or []
             return f"LMI observer synthesis {obs.status}" + (f"; {hints[0]}" if hints else "")
-        return ("LMI deployed loop not proved stable on the polytope: "
-                + (cert.summary() if cert is not None else "no certificate"))
+        failed = [c for c in (cert, extra) if c is not None and not c.proved]
+        return "LMI deployed loop not proved stable: " + (failed[0].statement if failed else "no certificate")
     v = verdicts.get("lmi")
     if v is not None and not v["pass"]:
         f = v["failed"][0]
@@ -664,7 +679,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                 cert, extra_cert, Ms = _loop_certificate(section, vertices, values, domain, labels)
                 rob_rows, curves, zpoles = _robustness(
                     section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values)
-        status, stages = _lmi_status(res, obs, cert)
+        status, stages = _lmi_status(res, obs, cert, extra_cert)
         with prog.stage("robust feedback linearization design"):
             rfl, choice, L_rule = _rfl_design(models, values)
             if L_rule:
@@ -704,8 +719,9 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         validation["thesis_rfl"] = thesis
     found += list(res.warnings) + list(obs.warnings if hasattr(obs, "warnings") else ()) + notes
     found += [f"RFL: {w}" for w in choice.warnings]
+    found += [f"deployed-loop certificate: {w}" for c in (cert, extra_cert) if c is not None for w in c.warnings]
     found += _saturation_warnings(validation["summary"])
-    failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
+    failure = _failure_line(gains["lmi"], verdicts, res, obs, cert, extra_cert)
     for name, v in verdicts.items():
         if not v["pass"] and name != "lmi":
             f = v["failed"][0]
@@ -747,7 +763,7 @@ def _units(values) -> dict:
 
 
 def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, extra, rfl):
-    proved = cert is not None and cert.proved
+    proved = cert is not None and cert.proved and (extra is None or extra.proved)
     lmi = {"status": status, "domain": domain, "stages": stages, "bounds": dict(res.bounds),
            "controller": section,
            "design": {"K": None if res.K is None else np.asarray(res.K).tolist(),
@@ -771,9 +787,10 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
         "lmi": lmi,
         "rfl": rfl,
         "certificate": {"lmi": None if cert is None else {
-            "proved": proved, "statement": cert.statement,
-            **({"continuous_polytope": extra.statement, "continuous_polytope_proved": extra.proved}
-               if extra is not None else {})}, "rfl": None},
+            "proved": proved, "method": cert.method, "statement": cert.statement,
+            **({"continuous_polytope": {"proved": extra.proved, "method": extra.method,
+                                        "statement": extra.statement}} if extra is not None else {})},
+            "rfl": None},
         "provenance": _provenance(cfg, values, models),
     }
 

@@ -54,6 +54,7 @@ from identification.errors import DimensionError
 __all__ = [
     "LoopCertificate",
     "certify_vertices",
+    "sampled_feedthrough_family",
     "certify_grid",
     "common_quadratic",
     "parameter_dependent",
@@ -992,3 +993,54 @@ def sampled_loop_family(A_vertices, B_vertices, C_vertices, controller, dt: floa
         lipschitz = L_E + D_C * float(np.linalg.norm(np.vstack([Dc, Bc]), 2))
         curvature = K_E
     return SampledFamily(M_of=M_of, n_vertices=v, lipschitz=float(lipschitz), curvature=float(curvature))
+
+
+def sampled_feedthrough_family(A_vertices, B_vertices, C_vertices, D_vertices, controller,
+                               dt: float) -> SampledFamily:
+    """Like :func:`sampled_loop_family` for continuous plants with a feedthrough ``D`` and a
+    strictly proper controller (``Dc = 0``, as the runtime's: u[k] uses the state before the
+    sample's update).
+
+    Plant at weights λ: ``x' = A(λ) x + B(λ) u``, ``y(t) = C(λ) x + D(λ) u``, sampled with the
+    runtime timing, so the sample carries the held previous input: ``y[k] = C x[k] + D u[k−1]``
+    (``SampledModel.from_continuous(...).augmented()``). Loop state ``[x; u[k−1]; ξ]``::
+
+        M(λ) = [[Φ, 0, Γ Cc], [0, 0, Cc], [Bc C, Bc D, Ac]]
+
+    ``M`` is affine in ``(Φ, Γ)`` and ``(C, D)`` and the controller enters no product with
+    them, so ``‖ΔM‖ <= max(1, ‖Cc‖) ‖Δ[Φ Γ]‖ + ‖Bc‖ ‖Δ[C D]‖`` and only ``E = e^{Z dt}`` curves:
+    ``lipschitz = max(1, ‖Cc‖) L_E + ‖Bc‖ · max_ij ‖[C D]_i − [C D]_j‖``,
+    ``curvature = max(1, ‖Cc‖) K_E`` with ``(L_E, K_E)`` from :func:`zoh_bounds`.
+    """
+    Z, n, m = _zoh_blocks(A_vertices, B_vertices)
+    if m != 1:
+        raise DimensionError(f"sampled_feedthrough_family: SISO plants expected, got {m} inputs")
+    if not (np.isfinite(dt) and dt > 0):
+        raise DimensionError(f"sampled_feedthrough_family: dt must be a finite number > 0 s, got {dt!r}")
+    v = Z.shape[0]
+    CD = np.concatenate([np.asarray(C_vertices, dtype=float).reshape(v, 1, n),
+                         np.asarray(D_vertices, dtype=float).reshape(v, 1, 1)], axis=2)
+    Ac, Bc, Cc, Dc = (np.asarray(x, dtype=float) for x in controller)
+    nc = int(round(np.sqrt(Ac.size)))
+    Ac, Bc, Cc, Dc = Ac.reshape(nc, nc), Bc.reshape(nc, 1), Cc.reshape(1, nc), Dc.reshape(1, 1)
+    if Dc[0, 0] != 0.0:
+        raise DimensionError("sampled_feedthrough_family: the controller must be strictly proper (Dc = 0)")
+    N = n + 1 + nc
+
+    def M_of(lam):
+        lam = np.atleast_2d(np.asarray(lam, dtype=float))
+        E = sla.expm(np.tensordot(lam, Z, axes=(1, 0)) * dt)
+        Phi, Gam = E[:, :n, :n], E[:, :n, n:]
+        cd = np.tensordot(lam, CD, axes=(1, 0))                 # (k, 1, n + 1)
+        M = np.zeros((lam.shape[0], N, N))
+        M[:, :n, :n] = Phi
+        M[:, :n, n + 1:] = Gam @ Cc
+        M[:, n, n + 1:] = Cc[0]
+        M[:, n + 1:, :n + 1] = Bc @ cd
+        M[:, n + 1:, n + 1:] = Ac
+        return M
+
+    L_E, K_E = zoh_bounds(Z[:, :n, :n], Z[:, :n, n:], dt)
+    w = max(1.0, float(np.linalg.norm(Cc, 2)))
+    lipschitz = w * L_E + float(np.linalg.norm(Bc, 2)) * _spread(CD)
+    return SampledFamily(M_of=M_of, n_vertices=v, lipschitz=float(lipschitz), curvature=float(w * K_E))
