@@ -85,8 +85,11 @@ class SynthesisProblem:
         Include the hard-bound constraints.
     margin : float
         Strictness margin ε (≺ 0 is imposed as ⪯ −ε I).
-    gain : {None, "bound", "minimize"}
-        Add the linearized gain LMI with ``μ`` a Parameter (bound) or the objective.
+    gain : {None, "bound", "minimize", "center", "surrogate"}
+        ``"bound"``/``"minimize"``: add the linearized gain LMI with ``μ`` bounded by a
+        Parameter / minimized. ``"center"``: maximize ``t`` with ``X_polytope ⪰ t I`` (the
+        most interior point). ``"surrogate"``: minimize ``μ`` with ``[[μ I, Y], [Yᵀ, X]] ⪰ 0``
+        and ``X_polytope ⪰ t0 I`` (``‖K‖² ≤ μ / t0``), a convex starting point.
     gain_basis : ndarray (n, n) or None
         ``G`` with ``x_polytope = G x_solve`` (the gain bound is on ``K G⁻¹``).
     """
@@ -184,22 +187,44 @@ class SynthesisProblem:
         if self.h2 and h2_bound:
             cons.append(cp.trace(self.Q) <= par("h2_bound_param", nonneg=True))
         self.mu = None
-        if gain is not None:
+        self.t = None
+        G = np.eye(n) if gain_basis is None else np.asarray(gain_basis, dtype=float)
+        self._G, self._Gi, self._M = G, np.linalg.inv(G), G.T @ G
+        Minv = self._Gi @ self._Gi.T
+        Minv = 0.5 * (Minv + Minv.T)
+        if gain == "center":
+            # the most interior point: max t with X_polytope = G X Gᵀ ⪰ t I, i.e. X ⪰ t G⁻¹G⁻ᵀ
+            self.t = cp.Variable(name="t")
+            cons.append(_sym(X - self.t * Minv) >> 0)
+            obj = -self.t
+        elif gain == "surrogate":
+            # convex surrogate: K Xp Kᵀ ⪯ μ I ([[μ I, Y], [Yᵀ, X]] ⪰ 0 is basis-free) with
+            # Xp ⪰ t0 I gives ‖K‖² ≤ μ / t0
+            cons.append(_sym(X - par("t0", nonneg=True) * Minv) >> 0)
+            p = par("gain_scale", nonneg=True)
+            self.mu = cp.Variable(name="mu_scaled", nonneg=True)
+            Gm = cp.bmat([[self.mu * np.eye(m), p * Y], [p * Y.T, X]])
+            cons.append(_sym(Gm) >> 0)
+            obj = self.mu
+        if gain in ("bound", "minimize"):
             # the gain LMI of the polytope's basis, written in the solve basis by the congruence
             # blockdiag(G⁻¹, I): [[X M X0s + X0s M X − X0s M X0s, Yᵀ], [Y, μ I]] ⪰ 0 with
             # M = GᵀG and X0s = G⁻¹ X0 G⁻ᵀ (no product of ill-conditioned matrices)
-            G = np.eye(n) if gain_basis is None else np.asarray(gain_basis, dtype=float)
-            self._G, self._Gi, self._M = G, np.linalg.inv(G), G.T @ G
             P1 = par("MX0", shape=(n, n))
             Q0 = par("X0MX0", shape=(n, n), symmetric=True)
             lin = X @ P1 + P1.T @ X - Q0
-            self.mu = cp.Variable(name="mu", nonneg=True)
-            Gm = cp.bmat([[lin, Y.T], [Y, self.mu * np.eye(m)]])
+            # μ = mu_ref · μ̃ and the Y blocks divided by sqrt(mu_ref) (a congruence), so that
+            # the data stay O(1) whatever the size of the gain
+            p = par("gain_scale", nonneg=True)
+            self.mu = cp.Variable(name="mu_scaled", nonneg=True)
+            Gm = cp.bmat([[lin, p * Y.T], [p * Y, self.mu * np.eye(m)]])
             cons.append(_sym(Gm) >> 0)
             if gain == "bound":
                 cons.append(self.mu <= par("mu_max", nonneg=True))
         if gain == "minimize":
             obj = self.mu
+        elif gain in ("center", "surrogate"):
+            pass
         else:
             if self.hinf:
                 obj = obj + par("hinf_weight", nonneg=True) * self.gam
@@ -235,17 +260,19 @@ class SynthesisProblem:
             raise ValueError(f"region pieces {kinds} differ from the compiled structure {self.kinds}")
         return pieces
 
-    def set_values(self, region, objective: Objective | None = None, *, X0=None, mu_max=None):
+    def set_values(self, region, objective: Objective | None = None, *, X0=None, mu_max=None, mu_ref=1.0,
+                   t0=None):
         """Write the numbers of ``region`` / ``objective`` into the Parameters.
 
         ``X0`` is the linearization point of the gain LMI (polytope basis), ``mu_max`` the
-        bound on ``μ`` (``gain_bound²``, gain mode ``"bound"``)."""
+        bound on ``μ`` (``gain_bound²``, gain mode ``"bound"``), ``mu_ref`` the expected size
+        of ``μ`` (numerical scaling only)."""
         P = self.params
         for idx, p in enumerate(self.pieces_for(region)):
             for j, c in enumerate(p.coeffs()):
                 P[f"r{idx}_{j}"].value = float(c)
         if objective is not None:
-            if self.gain != "minimize":
+            if self.gain in (None, "bound"):
                 if self.hinf:
                     P["hinf_weight"].value = objective.hinf_weight
                 if self.h2:
@@ -255,7 +282,11 @@ class SynthesisProblem:
                 P["hinf_bound_param"].value = g0 * g0 if self.form == "squared" else g0
             if self.has_h2_bound:
                 P["h2_bound_param"].value = objective.h2_bound**2
-        if self.gain is not None:
+        if self.gain == "surrogate":
+            self._mu_ref = float(mu_ref) if mu_ref and np.isfinite(mu_ref) and mu_ref > 0 else 1.0
+            P["gain_scale"].value = 1.0 / np.sqrt(self._mu_ref)
+            P["t0"].value = float(t0)
+        if self.gain in ("bound", "minimize"):
             X0 = np.asarray(X0, dtype=float)
             X0s = self._Gi @ (0.5 * (X0 + X0.T)) @ self._Gi.T
             X0s = 0.5 * (X0s + X0s.T)
@@ -263,11 +294,13 @@ class SynthesisProblem:
             P["MX0"].value = MX0
             Q0 = X0s @ MX0
             P["X0MX0"].value = 0.5 * (Q0 + Q0.T)
+            self._mu_ref = float(mu_ref) if mu_ref and np.isfinite(mu_ref) and mu_ref > 0 else 1.0
+            P["gain_scale"].value = 1.0 / np.sqrt(self._mu_ref)
             if self.gain == "bound":
-                P["mu_max"].value = float(mu_max)
+                P["mu_max"].value = float(mu_max) / self._mu_ref
 
     def solve(self, region, objective: Objective | None = None, *, solver: str = "CLARABEL",
-              X0=None, mu_max=None, **solver_opts) -> dict:
+              X0=None, mu_max=None, mu_ref=1.0, t0=None, **solver_opts) -> dict:
         """Solve with the given numbers; returns the raw results (this problem's basis).
 
         Keys: ``status``, ``error``, ``solve_time_s``, ``wall_time_s``, ``compile_time_s``,
@@ -275,7 +308,7 @@ class SynthesisProblem:
         solution is present ``X``, ``Y``, ``gam``, ``trQ``, ``mu``."""
         from .solve import run_solver
 
-        self.set_values(region, objective, X0=X0, mu_max=mu_max)
+        self.set_values(region, objective, X0=X0, mu_max=mu_max, mu_ref=mu_ref, t0=t0)
         warm = solver == "SCS" and self.last_solver == "SCS" and self.X.value is not None
         self.last_solver = solver
         out = run_solver(self.problem, solver, solver_opts, warm_start=warm)
@@ -285,7 +318,8 @@ class SynthesisProblem:
             out["Y"] = np.asarray(self.Y.value, dtype=float)
             out["gam"] = float(self.gam.value) if self.hinf else None
             out["trQ"] = float(np.trace(self.Q.value)) if self.h2 else None
-            out["mu"] = None if self.mu is None else float(self.mu.value)
+            out["mu"] = None if self.mu is None else float(self.mu.value) * self._mu_ref
+            out["t"] = None if self.t is None else float(self.t.value)
         return out
 
     def certificate(self, X: np.ndarray, K: np.ndarray, region) -> dict:

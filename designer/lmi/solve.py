@@ -60,6 +60,9 @@ RECENTER_FLOOR = 1e-8
 #: An accepted solution whose X (solve basis) has a larger condition number is re-solved in
 #: its own basis: the absolute margins ε then act uniformly (tight bounds).
 RECENTER_COND = 1e4
+#: Solves whose proved level (H∞, else H2) times the disturbance scale lies outside this range
+#: are re-solved with the disturbance scaled to a level of 1.
+LEVEL_RANGE = (0.1, 10.0)
 
 
 def solver_options(solver: str) -> dict:
@@ -167,11 +170,13 @@ def solve_basis(polytope, scale) -> tuple[np.ndarray, dict]:
     return (np.diag(t) if apply else np.eye(n)), info
 
 
-def _sqrt_psd(X):
-    X = 0.5 * (X + X.T)
-    X = X / max(float(np.max(np.abs(np.linalg.eigvalsh(X)))), 1e-300)
+def _sqrt_psd(X, scale: float = 1.0):
+    """``S`` with ``S Sᵀ = scale · X`` (eigenvalues floored at RECENTER_FLOOR of the largest):
+    in the basis ``x = S x̃`` the matrix ``scale · X`` becomes (about) the identity."""
+    X = 0.5 * (X + X.T) * scale
     lam, U = np.linalg.eigh(X)
-    lam = np.maximum(lam, RECENTER_FLOOR)
+    top = max(float(np.max(np.abs(lam))), 1e-300)
+    lam = np.maximum(lam, RECENTER_FLOOR * top)
     return U * np.sqrt(lam)[None, :]
 
 
@@ -218,6 +223,48 @@ def _level(v):
     return None if v is None else float(v)
 
 
+def _wscaled(poly, c: float):
+    """The polytope with the disturbance scaled: ``w = c w̃`` enters as ``c B1``, ``c D11``.
+
+    Both norms from ``w`` scale by ``c`` (``γ̃ = c γ``, ``ν̃ = c ν``), the LMIs' ``X`` by
+    ``c²``; choosing ``c ≈ 1/γ`` puts the levels near 1, where the solver's absolute
+    tolerances and the margins ε are relative ones."""
+    if c == 1.0:
+        return poly
+    from dataclasses import replace
+
+    return replace(poly, vertices=tuple(replace(v, B1=c * v.B1, D11=c * v.D11) for v in poly.vertices))
+
+
+def _scaled_objective(obj: Objective, c: float) -> Objective:
+    """The objective in the units of :func:`_wscaled` (same minimizer)."""
+    if c == 1.0:
+        return obj
+    from dataclasses import replace
+
+    return replace(obj,
+                   hinf_weight=obj.hinf_weight * (c if obj.form == "linear" else 1.0),
+                   hinf_bound=None if obj.hinf_bound is None else obj.hinf_bound * c,
+                   h2_bound=None if obj.h2_bound is None else obj.h2_bound * c)
+
+
+def _unscaled_cc(cc: dict, c: float) -> dict:
+    out = dict(cc)
+    for k in ("hinf", "h2"):
+        if out.get(k) is not None:
+            out[k] = out[k] / c
+    return out
+
+
+def _level(att, objective: Objective):
+    """The proved level (H∞ if present, else H2) of an attempt, true units."""
+    cc = att.get("cc")
+    if cc is None:
+        return None
+    v = cc["hinf"] if objective.uses_hinf else cc["h2"]
+    return v if (v is not None and math.isfinite(v) and v > 0) else None
+
+
 def solve_gain(
     polytope,
     region,
@@ -239,18 +286,21 @@ def solve_gain(
     eps = default_margin(solver) if margin is None else float(margin)
     T0, scaling = solve_basis(polytope, scale)
     out = GainSolution(status="solver_error", scaling=scaling, margin=eps, solver_name=solver)
+    perf = objective.performance
 
-    def attempt(T, slv, eps_, basis_name, *, gain=None, X0=None, mu_max=None, prob=None, stage=label,
-                obj=objective, poly=polytope):
-        sp = poly.transformed(T)
+    def attempt(T, slv, eps_, basis_name, *, c=1.0, gain=None, X0=None, mu_max=None, mu_ref=1.0, t0=None,
+                prob=None, stage=label, obj=objective, poly=polytope):
+        obj_s = _scaled_objective(obj, c)
         t_build = time.perf_counter()
         if prob is None:
-            prob = SynthesisProblem.for_design(sp, region, obj, margin=eps_, gain=gain, gain_basis=T)
+            sp = _wscaled(poly.transformed(T), c)
+            prob = SynthesisProblem.for_design(sp, region, obj_s, margin=eps_, gain=gain, gain_basis=T)
         build = time.perf_counter() - t_build
-        raw = prob.solve(region, obj, solver=slv, X0=X0, mu_max=mu_max)
+        raw = prob.solve(region, obj_s, solver=slv, X0=None if X0 is None else X0 * c * c, mu_max=mu_max,
+                         mu_ref=mu_ref, t0=t0)
         raw["build_time_s"] = build
         att = {"status": raw["status"], "raw": raw, "T": T, "prob": prob, "solver": slv, "basis": basis_name,
-               "margin": eps_}
+               "margin": eps_, "c": c}
         if raw["solution"]:
             Xs, Ys = raw["X"], raw["Y"]
             try:
@@ -259,35 +309,60 @@ def solve_gain(
                 Ks = None
             if Ks is not None and np.all(np.isfinite(Ks)):
                 att["Xs"], att["Ks"] = Xs, Ks
-                att["X"] = T @ Xs @ T.T
+                att["X"] = T @ Xs @ T.T / (c * c)
                 att["K"] = np.linalg.solve(T.T, Ks.T).T
-                att["cc"] = prob.certificate(Xs, Ks, region)
+                att["cc"] = _unscaled_cc(prob.certificate(Xs, Ks, region), c)
         wall = raw["wall_time_s"] + build
-        out.stages.append({"stage": stage, "solver": slv, "basis": basis_name, "status": raw["status"],
-                           "time_s": wall, "lmi_certificate": None if "cc" not in att else bool(att["cc"]["ok"])})
+        out.stages.append({"stage": stage, "solver": slv, "basis": basis_name, "disturbance_scale": c,
+                           "status": raw["status"], "time_s": wall,
+                           "lmi_certificate": None if "cc" not in att else bool(att["cc"]["ok"])})
         for w in raw["warnings"]:
             msg = f"{stage} ({basis_name} basis): {w}"
             if msg not in out.warnings:
                 out.warnings.append(msg)
         if progress is not None:
-            cert = "" if "cc" not in att else (", LMI certificate " + ("holds" if att["cc"]["ok"] else "fails"))
+            cert = ""
+            if "cc" in att:
+                cert = ", LMI certificate " + ("holds" if att["cc"]["ok"] else "fails")
+                for k, nm in (("hinf", "H-inf"), ("h2", "H2")):
+                    if att["cc"].get(k) is not None:
+                        cert += f", {nm} bound {att['cc'][k]:.6g}"
             progress(f"{stage}: {slv} {raw['status']} in {wall:.2f} s ({basis_name} basis{cert})")
         return att
 
+    def next_scale(att, c):
+        lev = _level(att, objective) if perf else None
+        return c if lev is None else 1.0 / lev
+
+    def refine(att) -> bool:
+        if "X" not in att:
+            return True
+        if not gain_mode and (_rank(att) < 3 or np.linalg.cond(att["Xs"]) > RECENTER_COND):
+            return True
+        # (with a gain stage the first stage only gives the optimal level: an H∞ optimum
+        # reached as ‖K‖ → ∞ has a nearly singular X in any basis, only the scale matters)
+        lev = _level(att, objective) if perf else None
+        return lev is not None and not (LEVEL_RANGE[0] <= lev * att["c"] <= LEVEL_RANGE[1])
+
     name0 = "scaled" if scaling["applied"] else "given"
-    T1, name1 = T0, name0
-    if presolve and len(polytope) > 1:
+    T1, name1, c1 = T0, name0, 1.0
+    gain_mode = objective.gain_stage
+    if presolve and len(polytope) > 1 and not gain_mode:
+        # (an H∞-only optimum may leave X nearly singular: no good basis; the gain stage
+        # chooses its own)
         # the centre vertex alone (a problem len(polytope) times smaller) gives the solve basis
-        # in which the polytope's X is close to the identity
+        # in which the polytope's X is close to the identity, and the disturbance scale
         centre = Polytope((polytope.centre(),), basis=polytope.basis, dt=polytope.dt, layout=polytope.layout)
         att_c = attempt(T0, solver, eps, name0, poly=centre, stage=f"{label} (centre vertex, for the solve basis)")
         if "Xs" in att_c:
-            T1, name1 = T0 @ _sqrt_psd(att_c["Xs"]), "centre-normalized"
-    first = attempt(T1, solver, eps, name1)
+            c1 = next_scale(att_c, 1.0)
+            T1, name1 = T0 @ _sqrt_psd(att_c["Xs"], c1 * c1), "centre-normalized"
+    first = attempt(T1, solver, eps, name1, c=c1)
     if first["raw"]["error"] or first["status"] == "infeasible_inaccurate":
         # no answer or no proof: try another basis with the same solver, then the fallback solver
-        alt = np.eye(polytope.n) if scaling["applied"] or name1 != name0 else np.diag(polytope.balancing_scaling())
-        second = attempt(alt, solver, eps, "given" if scaling["applied"] or name1 != name0 else "scaled")
+        other = scaling["applied"] or name1 != name0
+        alt = np.eye(polytope.n) if other else np.diag(polytope.balancing_scaling())
+        second = attempt(alt, solver, eps, "given" if other else "scaled", c=c1)
         if _rank(second) > _rank(first) or second["status"] == "infeasible":
             first = second
     if first["raw"]["error"]:
@@ -295,21 +370,21 @@ def solve_gain(
         fb = None if fallback is None else str(fallback).upper()
         if fb and fb != solver and fb in cp.installed_solvers():
             eps_fb = default_margin(fb) if margin is None else eps
-            first2 = attempt(T1, fb, eps_fb, name1)
+            first2 = attempt(T1, fb, eps_fb, name1, c=c1)
             out.warnings.append(f"{label}: solver {solver} failed ({first['raw']['error']}); retried with {fb}, "
                                 f"which returned {first2['status']!r}")
             first2["fallback_from"] = solver
             first = first2
     best = first
-    gain_mode = objective.gain_stage
-    for k in range(0 if (gain_mode and "X" in best) else recenter):
-        if "X" not in best or (_rank(best) == 3 and np.linalg.cond(best["Xs"]) <= RECENTER_COND):
+    for k in range(recenter):
+        if "X" not in best or not refine(best):
             break
-        Tn = best["T"] @ _sqrt_psd(best["Xs"])
-        att = attempt(Tn, best["solver"], best["margin"], f"re-centred {k + 1}")
-        if _better(att, best, objective):
+        cn = next_scale(best, best["c"])
+        Tn = best["T"] @ _sqrt_psd(best["Xs"], (cn / best["c"]) ** 2)
+        att = attempt(Tn, best["solver"], best["margin"], f"re-centred {k + 1}", c=cn)
+        if _better_level(att, best, objective) if gain_mode else _better(att, best, objective):
             best = att
-        if _rank(best) == 3 and np.linalg.cond(best["Xs"]) <= RECENTER_COND:
+        if not refine(best):
             break
     _accept(out, best)
     if ("X" in best and gain_mode and objective.uses_hinf and not objective.uses_h2 and len(polytope) == 1
@@ -317,11 +392,14 @@ def solve_gain(
         # the H∞ optimum of this (X, Y) problem may be reached only as ‖K‖ → ∞, where the
         # solver stops early; the problem with Y eliminated has a bounded optimum
         t0 = time.perf_counter()
-        el = hinf_optimum_eliminated(polytope.transformed(best["T"]), form=objective.form,
+        c = next_scale(best, best["c"])
+        el = hinf_optimum_eliminated(_wscaled(polytope.transformed(best["T"]), c), form=objective.form,
                                      solver=best["solver"], margin=best["margin"])
+        if el["hinf"] is not None:
+            el["hinf"] = el["hinf"] / c
         out.stages.append({"stage": f"{label} (H-inf optimum, Y eliminated)", "solver": best["solver"],
-                           "basis": best["basis"], "status": el["status"], "time_s": el["wall_time_s"],
-                           "lmi_certificate": None})
+                           "basis": best["basis"], "disturbance_scale": c, "status": el["status"],
+                           "time_s": el["wall_time_s"], "lmi_certificate": None})
         out.warnings.extend(f"{label} (H-inf optimum, Y eliminated): {w}" for w in el["warnings"])
         if progress is not None:
             progress(f"{label} (H-inf optimum, Y eliminated): {best['solver']} {el['status']} in "
@@ -362,6 +440,16 @@ def _better(att, best, objective: Objective) -> bool:
     return ca < cb * (1 - 1e-9) if cb > 0 else False
 
 
+def _better_level(att, best, objective: Objective) -> bool:
+    """First stage of a gain-stage design: the smaller optimal level wins (any solution)."""
+    if "X" not in att:
+        return False
+    if "X" not in best:
+        return True
+    ga, gb = _stage_values(att, objective)[0], _stage_values(best, objective)[0]
+    return ga is not None and (gb is None or ga < gb)
+
+
 def _certificate_slack(att) -> float:
     cc = att["cc"]
     return min(cc["x_min_eig"], -cc["region_max_eig"], -cc["lyap_max_eig"] if math.isfinite(cc["lyap_max_eig"]) else np.inf)
@@ -389,10 +477,12 @@ def _accept(out: GainSolution, att):
         out.solver["fallback_from"] = att["fallback_from"]
     if "X" in att:
         out.K, out.X, out.cc = att["K"], att["X"], att["cc"]
+        c = att.get("c", 1.0)
         out.solver["hinf_value"] = (None if raw["gam"] is None
                                     else (math.sqrt(max(raw["gam"], 0.0)) if att["prob"].form == "squared"
-                                          else raw["gam"]))
-        out.solver["h2_value"] = None if raw["trQ"] is None else math.sqrt(max(raw["trQ"], 0.0))
+                                          else raw["gam"]) / c)
+        out.solver["h2_value"] = None if raw["trQ"] is None else math.sqrt(max(raw["trQ"], 0.0)) / c
+        out.solver["disturbance_scale"] = c
     else:
         out.K = out.X = out.cc = None
 
@@ -401,12 +491,12 @@ def _stage_values(att, objective: Objective) -> tuple:
     """(γ*, ν*) of a first-stage solve: the certificate's bounds when it holds, else the
     solver's values (an H∞ optimum reached only as ‖K‖ → ∞ leaves X nearly singular, so the
     certificate of the optimal point itself may fail; the gain stage then certifies)."""
-    cc, raw = att.get("cc"), att["raw"]
+    cc, raw, c = att.get("cc"), att["raw"], att.get("c", 1.0)
     if cc is not None and cc["ok"]:
         return cc["hinf"], cc["h2"]
     sq = att["prob"].form == "squared"
-    g = None if raw.get("gam") is None else (math.sqrt(max(raw["gam"], 0.0)) if sq else raw["gam"])
-    h = None if raw.get("trQ") is None else math.sqrt(max(raw["trQ"], 0.0))
+    g = None if raw.get("gam") is None else (math.sqrt(max(raw["gam"], 0.0)) if sq else raw["gam"]) / c
+    h = None if raw.get("trQ") is None else math.sqrt(max(raw["trQ"], 0.0)) / c
     return g, h
 
 
@@ -452,18 +542,37 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
         return ("X" in att and att["cc"]["ok"] and (hl is None or att["cc"]["hinf"] <= hl * (1 + 1e-6))
                 and (h2l is None or att["cc"]["h2"] <= h2l * (1 + 1e-6)))
 
-    T = base["T"]
+    lev = hl if hl is not None else h2l
+    c = base.get("c", 1.0) if not lev else 1.0 / lev
+    T = base["T"] * (c / base.get("c", 1.0))  # X scales with c²: keep X about the identity
     best = base if (base_ok and within(base)) else None
     best_norm = norm0 if best is not None else np.inf
     start = best
-    if delta > 0 or best is None:
-        obj_f = Objective(hinf_weight=0.0, h2_weight=0.0, form=objective.form, hinf_bound=hl, h2_bound=h2l,
-                          minimize_gain=False)
-        att = attempt(T, base["solver"], base["margin"], base["basis"], obj=obj_f,
+    obj_f = Objective(hinf_weight=0.0, h2_weight=0.0, form=objective.form, hinf_bound=hl, h2_bound=h2l,
+                      minimize_gain=False)
+    t0 = None
+    if objective.performance:
+        # the most interior point of the relaxed set (X ⪰ t I with t maximal), then the solves
+        # in the basis where it is the identity
+        att = attempt(T, base["solver"], base["margin"], base["basis"], obj=obj_f, c=c, gain="center",
                       stage=f"{label} gain stage (interior point)")
         if within(att):
+            t0 = 0.5 * att["raw"]["t"]
             start = att
-            T = T @ _sqrt_psd(att["Xs"])
+            T = T @ _sqrt_psd(att["Xs"])  # same disturbance scale c: X_f becomes the identity
+            nrm = float(np.linalg.norm(att["K"], 2))
+            if nrm < best_norm:
+                best, best_norm = att, nrm
+    elif best is not None:
+        lam = np.linalg.eigvalsh(best["X"] * c * c)
+        t0 = 0.5 * float(lam.min())
+    if t0 is not None and t0 > 0:
+        # convex surrogate: K Xp Kᵀ ⪯ μ I with Xp ⪰ t0 I, a starting point of moderate gain
+        ref = best_norm if math.isfinite(best_norm) else 1.0
+        att = attempt(T, base["solver"], base["margin"], "gain", obj=obj_f, c=c, gain="surrogate", t0=t0,
+                      mu_ref=(ref ** 2) * t0, stage=f"{label} gain stage (surrogate)")
+        if within(att):
+            start = att
             nrm = float(np.linalg.norm(att["K"], 2))
             if nrm < best_norm:
                 best, best_norm = att, nrm
@@ -473,10 +582,11 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
         return
     obj_min = _replace(objective, hinf_bound=hl, h2_bound=h2l, gain_bound=None, minimize_gain=False)
     prob, X0 = None, start["X"]
+    cur_norm = float(np.linalg.norm(start["K"], 2))
     it = 0
     for it in range(GAIN_ITERATIONS):
         att = attempt(T, base["solver"], base["margin"], "gain", gain="minimize", X0=X0, prob=prob,
-                      stage=f"{label} gain stage {it + 1}", obj=obj_min)
+                      mu_ref=cur_norm ** 2, stage=f"{label} gain stage {it + 1}", obj=obj_min, c=c)
         prob = att["prob"]
         if not within(att):
             break
@@ -484,7 +594,7 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
         if not nrm < best_norm:
             break
         improvement = (best_norm - nrm) / best_norm if math.isfinite(best_norm) else 1.0
-        best, best_norm, X0 = att, nrm, att["X"]
+        best, best_norm, X0, cur_norm = att, nrm, att["X"], nrm
         if improvement < GAIN_RTOL or (bound is not None and not objective.gain_stage and nrm <= bound):
             break
     info["iterations"] = it + 1
@@ -493,7 +603,8 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
         prob_b = None
         for k in range(3):
             att = attempt(T, base["solver"], base["margin"], "gain", gain="bound", X0=X0,
-                          mu_max=bound * bound, prob=prob_b, stage=f"{label} gain bound {k + 1}")
+                          mu_max=bound * bound, mu_ref=bound * bound, prob=prob_b,
+                          stage=f"{label} gain bound {k + 1}", c=c)
             prob_b = att["prob"]
             if "X" not in att or not att["cc"]["ok"]:
                 break
