@@ -357,6 +357,11 @@ def solve_gain(
         if "Xs" in att_c:
             c1 = next_scale(att_c, 1.0)
             T1, name1 = T0 @ _sqrt_psd(att_c["Xs"], c1 * c1), "centre-normalized"
+    elif presolve and len(polytope) == 1 and not gain_mode and perf:
+        guess = _riccati_guess(polytope.transformed(T0), objective)
+        if guess is not None:
+            c1 = 1.0 if guess[1] is None else 1.0 / guess[1]
+            T1, name1 = T0 @ _sqrt_psd(guess[0], c1 * c1), "Riccati-normalized"
     first = attempt(T1, solver, eps, name1, c=c1)
     if first["raw"]["error"] or first["status"] == "infeasible_inaccurate":
         # no answer or no proof: try another basis with the same solver, then the fallback solver
@@ -381,7 +386,11 @@ def solve_gain(
             break
         cn = next_scale(best, best["c"])
         Tn = best["T"] @ _sqrt_psd(best["Xs"], (cn / best["c"]) ** 2)
-        att = attempt(Tn, best["solver"], best["margin"], f"re-centred {k + 1}", c=cn)
+        # the re-centred basis is solved with the primary solver again (its basis came from the
+        # fallback's solution when the primary failed)
+        att = attempt(Tn, solver, eps, f"re-centred {k + 1}", c=cn)
+        if att["raw"]["error"] and best["solver"] != solver:
+            att = attempt(Tn, best["solver"], best["margin"], f"re-centred {k + 1}", c=cn)
         if _better_level(att, best, objective) if gain_mode else _better(att, best, objective):
             best = att
         if not refine(best):
@@ -412,6 +421,54 @@ def solve_gain(
         if gain_mode or objective.gain_bound is not None:
             _gain_stage(out, best, polytope, region, objective, attempt, label)
     return out
+
+
+def _riccati_guess(poly, objective: Objective):
+    """``(X, level)``: a guess of the LMIs' ``X`` from the centre vertex — the closed-loop
+    Gramian of the LQR gain (z2 weights, else z∞; slightly regularized) — or None.
+
+    One Riccati equation and one Lyapunov equation (scipy), used only to choose the solve
+    basis of one-vertex problems, where no smaller LMI problem exists to ask."""
+    import scipy.linalg as sla
+
+    v = poly.centre()
+    if v.C2 is not None and objective.uses_h2:
+        C, D = v.C2, v.D22
+    else:
+        C, D = v.C1, v.D12
+    n, m = v.n, v.B2.shape[1]
+    R = D.T @ D
+    R = R + (1e-6 * max(float(np.trace(R)) / m, 0.0) + 1e-12) * np.eye(m)
+    Q = C.T @ C
+    Q = Q + (1e-6 * max(float(np.trace(Q)) / n, 0.0) + 1e-12) * np.eye(n)
+    S = C.T @ D
+    W = v.B1 @ v.B1.T
+    W = W + (1e-6 * max(float(np.trace(W)) / n, 0.0) + 1e-300) * np.eye(n)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a failed guess is no guess (nothing to report)
+            if poly.dt == 0:
+                P = sla.solve_continuous_are(v.A, v.B2, Q, R, s=S)
+                K = -np.linalg.solve(R, v.B2.T @ P + S.T)
+                Acl = v.A + v.B2 @ K
+                if np.max(np.linalg.eigvals(Acl).real) >= 0:
+                    return None
+                X = sla.solve_continuous_lyapunov(Acl, -W)
+            else:
+                P = sla.solve_discrete_are(v.A, v.B2, Q, R, s=S)
+                K = -np.linalg.solve(R + v.B2.T @ P @ v.B2, v.B2.T @ P @ v.A + S.T)
+                Acl = v.A + v.B2 @ K
+                if np.max(np.abs(np.linalg.eigvals(Acl))) >= 1:
+                    return None
+                X = sla.solve_discrete_lyapunov(Acl, W)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError, Warning):
+        return None
+    X = 0.5 * (X + X.T)
+    if not (np.all(np.isfinite(X)) and np.min(np.linalg.eigvalsh(X)) > 0):
+        return None
+    Ccl = C + D @ K
+    level = float(np.sqrt(max(np.trace(Ccl @ X @ Ccl.T), 0.0)))
+    return X, (level if level > 0 and math.isfinite(level) else None)
 
 
 def _criterion(att, objective: Objective) -> float:
