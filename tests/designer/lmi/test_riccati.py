@@ -16,6 +16,9 @@ from .refs import compleib, riccati_h2, riccati_hinf, spec_single, two_mass_spri
 RICCATI_RTOL = 1e-4
 #: Our scipy recomputation vs the stored COMPleib optima.
 STORED_RTOL = 1e-6
+#: Accuracy of the Riccati references themselves (the bisection accepts a level when the game
+#: ARE residual is below 1e-6 relative), for "no gain beats the optimum".
+REF_ACCURACY = 1e-6
 
 PLANTS = {
     "HE1": lambda: compleib("HE1"),
@@ -54,7 +57,7 @@ def test_lmi_optimum_equals_riccati(name, norm):
     np.testing.assert_allclose(res.bounds[norm], ref, rtol=RICCATI_RTOL)
     actual = getattr(res.vertices[0], norm)
     np.testing.assert_allclose(actual, ref, rtol=RICCATI_RTOL)
-    assert actual >= ref * (1 - 1e-9)  # no gain can beat the Riccati optimum
+    assert actual >= ref * (1 - REF_ACCURACY)  # no gain can beat the Riccati optimum
     assert res.K.shape == (p["B2"].shape[1], p["A"].shape[0])
 
 
