@@ -357,7 +357,9 @@ def solve_gain(
         if "Xs" in att_c:
             c1 = next_scale(att_c, 1.0)
             T1, name1 = T0 @ _sqrt_psd(att_c["Xs"], c1 * c1), "centre-normalized"
-    elif presolve and len(polytope) == 1 and not gain_mode and perf:
+    elif presolve and len(polytope) == 1 and objective.uses_h2 and not gain_mode:
+        # (an H2 criterion has an attained optimum near the LQR's; an H∞-only optimum may be
+        # reached only as ‖K‖ → ∞, far from any Riccati guess)
         guess = _riccati_guess(polytope.transformed(T0), objective)
         if guess is not None:
             c1 = 1.0 if guess[1] is None else 1.0 / guess[1]
