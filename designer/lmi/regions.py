@@ -188,6 +188,8 @@ class SPiece(Piece):
 
     plane: ClassVar[str] = "s"
     spec_keys: ClassVar[tuple] = ()
+    #: True when :meth:`to_z` is the exact image (mapped first: the others fit around it)
+    exact_in_z: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
@@ -202,18 +204,22 @@ class SPiece(Piece):
     def to_spec(self) -> dict:
         raise NotImplementedError
 
-    def to_z(self, dt: float, target) -> tuple[tuple, str]:
-        """z-plane LMI pieces inside ``exp(self · dt)`` and a note on how they were obtained.
+    def to_z(self, dt: float, target, points=None, context=()) -> tuple[tuple, str]:
+        """z-plane LMI pieces whose intersection with ``context`` lies inside ``exp(self · dt)``,
+        and a note on how they were obtained.
 
         ``target`` is the exact membership test (points → bool) of the image of the whole
-        specification, which the fit tries to cover."""
-        c, a, b, info = fit_inner_ellipse(lambda z: self.margin(z_to_s(z, dt)) > 0, target)
+        specification, which the fit tries to cover, ``points`` samples of it
+        (:func:`target_points`), ``context`` the exact z-plane pieces imposed as well."""
+        c, a, b, info = fit_inner_ellipse(lambda z: self.margin(z_to_s(z, dt)) > 0, target, points, context)
         piece = ZEllipse(center=c, a=a, b=b)
         return (piece,), (
-            f"{self.describe()} -> inner ellipse {piece.describe()} fitted inside exp(s dt); "
+            f"{self.describe()} -> ellipse {piece.describe()} fitted so that its intersection with "
+            f"the exact pieces lies inside exp(s dt); "
             f"containment verified at {info['checked']} boundary and interior points mapped "
             f"back by log(z)/dt (shrink factor {info['shrink']:.4g}); covers "
-            f"{100 * info['coverage']:.1f} % of the image of the whole region"
+            f"{100 * info['coverage']:.1f} % of the sampled image of the whole region (decay "
+            f"rates log-spaced from 0.01 pi/dt to 5 pi/dt, damping angles uniform)"
         )
 
 
@@ -261,7 +267,9 @@ class HalfPlane(SPiece):
     def to_spec(self):
         return {"alpha": self.alpha}
 
-    def to_z(self, dt, target):
+    exact_in_z: ClassVar[bool] = True
+
+    def to_z(self, dt, target, points=None, context=()):
         r = math.exp(-self.alpha * dt)
         return (ZDisk(radius=r, center=0.0),), (
             f"{self.describe()} -> |z| < exp(-alpha dt) = {r:.6g} (exact image)")
@@ -578,8 +586,23 @@ def _real_interval(inside, R):
     return lo, hi
 
 
-def fit_inner_ellipse(member, target) -> tuple[float, float, float, dict]:
-    """Ellipse ``(c, a, b)`` centred on the real axis inside ``member`` covering ``target``.
+def target_points(region, dt: float, *, n_decay: int = 60, n_angle: int = 48) -> np.ndarray:
+    """Points of the z-plane image of ``region`` that an inner approximation should cover.
+
+    Sampled in the s-plane, where pole placement is judged: decay rates ``σ`` log-spaced from
+    ``10⁻² π/dt`` to ``5 π/dt`` (each decade counts the same) and damping angles uniform,
+    ``s = −σ + i σ tan φ`` with ``|Im s| < π/dt``, kept where the specification holds, then
+    mapped by ``z = exp(s dt)`` (upper half plane)."""
+    nyq = math.pi / dt
+    sig = np.logspace(math.log10(1e-2 * nyq), math.log10(5.0 * nyq), n_decay)
+    phi = (np.arange(n_angle) + 0.5) / n_angle * (0.5 * math.pi)
+    s = (-sig[:, None] + 1j * sig[:, None] * np.tan(phi)[None, :]).ravel()
+    s = s[(s.imag < nyq) & (region.margin(s) > 0)]
+    return np.exp(s * dt)
+
+
+def fit_inner_ellipse(member, target, points=None, context=()) -> tuple[float, float, float, dict]:
+    """Ellipse ``(c, a, b)`` centred on the real axis with ``E ∩ context`` inside ``member``.
 
     Parameters
     ----------
@@ -588,13 +611,26 @@ def fit_inner_ellipse(member, target) -> tuple[float, float, float, dict]:
         ``exp(s dt)`` of one s-plane piece).
     target : callable (complex array) -> bool array
         The set the ellipse should cover (the image of the whole specification).
+    points : complex array, optional
+        Points of ``target`` to cover, each of the same weight (default: an area-weighted polar
+        grid of ``target``; :func:`target_points` weights decades of decay rate equally).
+    context : sequence of pieces
+        Exact LMI pieces imposed as well (the decay disk): only ``E ∩ context`` has to lie in
+        ``member``, so the ellipse need not taper where the context cuts the image.
 
-    The real extent ``[x_L, x_R]`` is searched on a grid inside the rightmost real interval
-    of ``target``; for each candidate the largest imaginary semi-axis ``b`` is found by
-    bisection (containment is monotone in ``b``) on boundary and interior samples; the
-    candidate covering most of ``target`` (area-weighted polar grid) is kept, shrunk by
-    :data:`FIT_SHRINK` and verified on :data:`CHECK_SAMPLES` points (shrunk further if needed).
+    The real extent ``[x_L, x_R]`` is searched on a grid around the rightmost real interval
+    of ``target`` (``x_R`` may pass its end, up to the end of ``member``'s interval, when a
+    context piece cuts there); for each candidate the largest imaginary semi-axis ``b`` is
+    found by bisection (containment is monotone in ``b``) on boundary and interior samples of
+    ``E`` inside the context and on the context's boundary inside ``E``; the candidate covering
+    most of ``points`` is kept, shrunk by :data:`FIT_SHRINK` and verified on
+    :data:`CHECK_SAMPLES` points per ring (shrunk further if needed).
     """
+    context = tuple(context)
+
+    def in_ctx(z):
+        return np.all([p.contains(z) for p in context], axis=0) if context else np.ones(np.shape(z), dtype=bool)
+
     both = lambda z: member(z) & target(z)  # noqa: E731
     R = 1.0
     for _ in range(8):  # the image may extend beyond the unit circle (unstable specs)
@@ -608,14 +644,40 @@ def fit_inner_ellipse(member, target) -> tuple[float, float, float, dict]:
     tL, tR = iv
     span = tR - tL
     eps = 1e-9 * max(span, 1e-300)
-    # target points: area-weighted polar grid of the upper half plane
-    rr = (np.arange(80) + 0.5) / 80 * R
-    aa = (np.arange(120) + 0.5) / 120 * math.pi
-    P = (rr[:, None] * np.exp(1j * aa[None, :])).ravel()
-    W = np.repeat(rr, aa.size)
+    pR = tR
+    if context:
+        piv = _real_interval(lambda z: member(z) & (z.real >= tL), R)
+        if piv is not None and piv[0] <= tR <= piv[1]:
+            pR = piv[1]
+    # context boundary points inside every context piece (upper half plane)
+    cb = np.zeros(0, dtype=complex)
+    if context:
+        cb = np.concatenate([p.boundary(2 * FIT_SAMPLES) for p in context])
+        cb = cb[np.isfinite(cb) & (cb.imag >= 0)]
+        cb = cb[np.all([q.margin(cb) >= -1e-12 for q in context], axis=0)]
+        cb_ok = member(cb)
+    if points is None:  # area-weighted polar grid of the upper half plane
+        rr = (np.arange(80) + 0.5) / 80 * R
+        aa = (np.arange(120) + 0.5) / 120 * math.pi
+        P = (rr[:, None] * np.exp(1j * aa[None, :])).ravel()
+        W = np.repeat(rr, aa.size)
+    else:
+        P = np.asarray(points, dtype=complex)
+        W = np.ones(P.size)
     tin = target(P)
     P, W = P[tin], W[tin]
     total = float(W.sum()) or 1.0
+
+    def inside_e(z, c, a, b):
+        return ((z.real - c) / a) ** 2 + (z.imag / np.maximum(b, 1e-300)) ** 2 < 1
+
+    def contained(c, a, b, n, rings=(1.0, 0.6, 0.25)):
+        pts = _ellipse_points(c[:, None], a[:, None], b[:, None], n, rings)
+        ok = np.all(member(pts) | ~in_ctx(pts), axis=1)
+        if cb.size:
+            bad = ~cb_ok[None, :] & inside_e(cb[None, :], c[:, None], a[:, None], b[:, None])
+            ok &= ~np.any(bad, axis=1)
+        return ok
 
     def bmax(cands):
         c = 0.5 * (cands[:, 0] + cands[:, 1])
@@ -624,50 +686,51 @@ def fit_inner_ellipse(member, target) -> tuple[float, float, float, dict]:
         hi = np.full(len(cands), 2.0 * R)
         for _ in range(26):
             mid = 0.5 * (lo + hi)
-            pts = _ellipse_points(c[:, None], a[:, None], mid[:, None], FIT_SAMPLES)
-            ok = np.all(member(pts), axis=1)
+            ok = contained(c, a, mid, FIT_SAMPLES)
             lo = np.where(ok, mid, lo)
             hi = np.where(ok, hi, mid)
         return c, a, lo
 
     def coverage(c, a, b):
-        x, y = P.real, P.imag
-        inside = ((x[None, :] - c[:, None]) / a[:, None]) ** 2 + (y[None, :] / np.maximum(b[:, None], 1e-300)) ** 2 < 1
+        inside = inside_e(P[None, :], c[:, None], a[:, None], b[:, None])
         return (inside * W[None, :]).sum(axis=1) / total
 
     fl = np.array([0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.45])
-    fr = np.array([0.0, 0.005, 0.02, 0.05, 0.1, 0.2, 0.35])
-    grid = np.array([(tL + eps + f1 * span, tR - eps - f2 * span) for f1 in fl for f2 in fr])
+    right = [tR - eps - f * span for f in (0.0, 0.005, 0.02, 0.05, 0.1, 0.2, 0.35)]
+    if pR > tR:
+        right += [tR + g * (pR - tR) for g in (0.25, 0.5, 0.75, 0.95)]
+    grid = np.array([(tL + eps + f1 * span, xr) for f1 in fl for xr in right])
     c, a, b = bmax(grid)
     cov = coverage(c, a, b)
     k = int(np.argmax(cov))
     best = grid[k]
     step = 0.05 * span
+    hiR = max(pR - eps, tR - eps)
     for _ in range(2):  # local refinement around the best candidate
         loc = np.array([(best[0] + d1, best[1] + d2) for d1 in (-step, 0, step) for d2 in (-step, 0, step)])
         loc[:, 0] = np.clip(loc[:, 0], tL + eps, tR - 2 * eps)
-        loc[:, 1] = np.clip(loc[:, 1], loc[:, 0] + eps, tR - eps)
+        loc[:, 1] = np.clip(loc[:, 1], loc[:, 0] + eps, hiR)
         c2, a2, b2 = bmax(loc)
         cv2 = coverage(c2, a2, b2)
         j = int(np.argmax(cv2))
         if cv2[j] > cov[k]:
             best, c, a, b, cov, k = loc[j], c2, a2, b2, cv2, j
         step *= 0.5
-    cc, ca, cb = float(c[k]), float(a[k]), float(b[k])
-    if not cb > 0:
+    cc, ca, cb_ = float(c[k]), float(a[k]), float(b[k])
+    if not cb_ > 0:
         raise ConfigError("region: no ellipse of positive size fits inside the z-plane image of a "
                           "region piece (check the region)")
     shrink = FIT_SHRINK
+    rings = (1.0, 0.8, 0.6, 0.4, 0.2, 0.0)
     for _ in range(60):
-        pts = _ellipse_points(cc, shrink * ca, shrink * cb, CHECK_SAMPLES, rings=(1.0, 0.8, 0.6, 0.4, 0.2, 0.0))
-        if np.all(member(pts)):
+        if contained(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb_]), CHECK_SAMPLES, rings)[0]:
             break
         shrink *= 0.98
     else:
         raise ConfigError("region: the fitted z-plane ellipse fails its containment check")
-    info = {"checked": int(pts.size), "shrink": shrink,
-            "coverage": float(coverage(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb]))[0])}
-    return cc, shrink * ca, shrink * cb, info
+    info = {"checked": int(CHECK_SAMPLES * len(rings) + cb.size), "shrink": shrink,
+            "coverage": float(coverage(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb_]))[0])}
+    return cc, shrink * ca, shrink * cb_, info
 
 
 # ---------------------------------------------------------------------------------------
@@ -831,15 +894,23 @@ def _lmi_region(region: Region, dt: float) -> LMIRegion:
         notes = tuple(f"{p.describe()} (s-plane, exact)" for p in pieces)
     else:
         def target(z):
-            return (region.eig_margin(z, dt) > 0) & (
-                (np.abs(z) < 1.0) if add_stab or not region.pieces else True)
+            return (region.eig_margin(z, dt) > 0) & ((np.abs(z) < 1.0) if add_stab else True)
 
-        pieces, notes = [], []
+        pts = target_points(region, dt)
+        exact, notes = [], []
+        for p in region.pieces:  # exact images first: the fitted pieces need only hold inside them
+            if p.exact_in_z:
+                zp, note = p.to_z(dt, target, pts)
+                exact.extend(zp)
+                notes.append(note)
+        context = tuple(exact) + ((ZDisk(1.0, 0.0),) if add_stab else ())
+        fitted = []
         for p in region.pieces:
-            zp, note = p.to_z(dt, target)
-            pieces.extend(zp)
-            notes.append(note)
-        pieces, notes = tuple(pieces), tuple(notes)
+            if not p.exact_in_z:
+                zp, note = p.to_z(dt, target, pts, context)
+                fitted.extend(zp)
+                notes.append(note)
+        pieces, notes = tuple(exact + fitted), tuple(notes)
     stab = _stability_piece(dt)
     return LMIRegion(pieces, dt, region, notes, stab if add_stab else None)
 
