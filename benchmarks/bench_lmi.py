@@ -1,40 +1,43 @@
-"""LMI synthesis timings against baselines measured in the same process (issue 3).
+"""LMI synthesis with certification against a plain cvxpy + Clarabel formulation (issue 8).
 
-1. Thesis polytope (Table C.1 → Tustin → canonical basis), mixed H2/H∞ with the thesis region:
-   ``synthesize_polytope`` (scaling + Parameter problem + solve + certification) in at most
-   1.5× the time of a plain cvxpy + Clarabel formulation of the same LMIs built directly
-   (no Parameters, no scaling, no certification).
-2. Scaling table: n ∈ {3, 6, 10, 20} states × {3, 8, 16} vertices, Clarabel vs SCS, compile
-   and solve time separately; re-solving with new weights through the cvxpy Parameters at
-   least 3× faster than rebuilding the problem. The target is checked on the setup phase
-   (expression build + canonicalization vs parameter update), which is what Parameters save;
-   the total re-solve speedup is printed too (it tends to 1 when the solve dominates).
+For random plant families of n = 3..20 states and 3..30 vertices, in both domains
+(continuous: controllable canonical form → common balanced basis, ``Polytope.from_models``;
+discrete: exact ZOH at the controller rate, ``Polytope.from_sampled``), the mixed H2/H∞
+synthesis with a decay region is timed two ways in the same process:
 
-Run: ``python benchmarks/bench_lmi.py [--quick]`` (``--quick``: n ≤ 10, ≤ 8 vertices, Clarabel).
+* **plain**: the same LMIs written directly with cvxpy (no Parameters, no basis choice, no
+  re-solves, no certification) in the polytope's well-conditioned basis, one Clarabel solve;
+* **ours**: ``synthesize_polytope`` — basis choice, Parameter problem, solve(s), the numpy LMI
+  certificate and the independent certification (eigenvalues of every vertex and of 200
+  interior points, H∞ / H2 norms of every vertex).
+
+Targets: ours ≤ 2 × plain on every row; no row where ours fails (not certified with Clarabel)
+while the plain formulation succeeds (status optimal and its LMIs hold in numpy).
+A thesis-polytope row (continuous, the thesis region) is printed first.
+
+Run: ``python benchmarks/bench_lmi.py [--quick]`` (``--quick``: n ≤ 10, ≤ 10 vertices).
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 import warnings
 
+import control
 import cvxpy as cp
 import numpy as np
 
-from designer.lmi.polytope import Polytope, Vertex
-from designer.lmi.regions import Region
-from designer.lmi.synthesis import Objective, SynthesisProblem, synthesize_polytope
-from identification.continuous import arx_to_discrete_tf, tustin_d2c
+from designer.lmi.certify import lmi_certificate
+from designer.lmi.polytope import Polytope
+from designer.lmi.regions import Region, thesis_region
+from designer.lmi.synthesis import Objective, synthesize_polytope
+from identification.continuous import arx_to_discrete_tf, controllable_canonical, tustin_d2c
+from identification.sampled import SampledModel
 
-TARGET_DESIGN_RATIO = 1.5
-#: SCS iteration cap in the table (the library default is 50 000) so that the table finishes.
-SCS_TABLE_OPTS = {"max_iters": 10_000}
-TARGET_RESOLVE_SPEEDUP = 3.0
-REPEATS = 5
-
+TARGET_RATIO = 2.0
+MARGIN = 1e-7
 TABLE_C1 = [
     ([-1.6432, 0.7629, -0.1197], [-0.0152, 0.0]),
     ([-1.4203, 0.6370, -0.2166], [-0.0246, 0.0]),
@@ -42,131 +45,129 @@ TABLE_C1 = [
 ]
 
 
-def thesis_polytope() -> Polytope:
-    return Polytope.from_models([tustin_d2c(arx_to_discrete_tf(a, b, 0, 0.05)) for a, b in TABLE_C1])
+def random_family(n: int, nv: int, seed: int, spread: float = 0.05):
+    """``nv`` SISO models of order ``n``: lightly to well damped poles over 1.5 decades,
+    complex zeros, poles and damping perturbed by ±spread per vertex (the payload)."""
+    rng = np.random.default_rng(seed)
+    k = n // 2
+    wn = np.logspace(-0.5, 1.0, k) * rng.uniform(0.8, 1.2, k)
+    zeta = rng.uniform(0.05, 0.6, k)
+    zw = np.logspace(-0.3, 1.2, max(k - 1, 1))
+    out = []
+    for _ in range(nv):
+        f = 1 + spread * rng.uniform(-1, 1, k)
+        g = 1 + spread * rng.uniform(-1, 1, k)
+        z, w = np.clip(zeta * g, 0.01, 0.95), wn * f
+        poles = np.concatenate([-z * w + 1j * w * np.sqrt(1 - z * z), -z * w - 1j * w * np.sqrt(1 - z * z)])
+        if n % 2:
+            poles = np.append(poles, -rng.uniform(0.5, 5.0))
+        zeros = np.concatenate([-0.3 * zw + 1j * zw, -0.3 * zw - 1j * zw])[: n - 1]
+        num, den = np.real(np.poly(zeros)), np.real(np.poly(poles))
+        out.append(control.tf(num * den[-1] / num[-1], den))
+    return out
 
 
-def plain_cvxpy(poly: Polytope, region: Region, margin: float = 1e-7):
-    """The same mixed LMIs, written the obvious way: no Parameters, no scaling, no checks."""
+def family_polytope(n, nv, domain, seed=1, dt=0.02):
+    models = random_family(n, nv, seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (controllability warnings are not what is timed)
+        if domain == "continuous":
+            return Polytope.from_models(models, rho=0.1)
+        sms = []
+        for m in models:
+            c = controllable_canonical(m)
+            sms.append(SampledModel.from_continuous(c.A, c.B, c.C, c.D, dt))
+        return Polytope.from_sampled(sms, rho=0.1)
+
+
+def plain_cvxpy(poly: Polytope, region: Region):
+    """The same mixed LMIs, written the obvious way (one Clarabel solve, no re-solves)."""
     n, m = poly.n, poly.m
+    disc = poly.dt > 0
+    pieces = region.lmi(poly.dt).all_pieces(with_stability=False)
     X = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((m, n))
     g = cp.Variable(nonneg=True)
     p2 = poly.vertices[0].C2.shape[0]
     Q = cp.Variable((p2, p2), symmetric=True)
-    cons = [X >> margin * np.eye(n)]
+    cons = [] if disc else [X >> MARGIN * np.eye(n)]
     for v in poly.vertices:
         AX = v.A @ X + v.B2 @ Y
-        for piece in region.pieces:
+        for piece in pieces:
             L, M = piece.LM()
             F = cp.kron(L, X) + cp.kron(M, AX) + cp.kron(M.T, AX.T)
-            cons.append(0.5 * (F + F.T) << -margin * np.eye(F.shape[0]))
+            cons.append(0.5 * (F + F.T) << -MARGIN * np.eye(F.shape[0]))
         nw, p1 = v.B1.shape[1], v.C1.shape[0]
         CX = v.C1 @ X + v.D12 @ Y
-        H = cp.bmat([[AX + AX.T, v.B1, CX.T], [v.B1.T, -np.eye(nw), v.D11.T],
-                     [CX, v.D11, -g * np.eye(p1)]])
-        cons.append(0.5 * (H + H.T) << -margin * np.eye(H.shape[0]))
-        L1 = cp.bmat([[AX + AX.T, v.B1], [v.B1.T, -np.eye(nw)]])
-        cons.append(0.5 * (L1 + L1.T) << -margin * np.eye(L1.shape[0]))
+        if disc:
+            H = cp.bmat([[X, AX, v.B1, np.zeros((n, p1))], [AX.T, X, np.zeros((n, nw)), CX.T],
+                         [v.B1.T, np.zeros((nw, n)), np.eye(nw), v.D11.T],
+                         [np.zeros((p1, n)), CX, v.D11, g * np.eye(p1)]])
+            cons.append(0.5 * (H + H.T) >> MARGIN * np.eye(H.shape[0]))
+        else:
+            H = cp.bmat([[AX + AX.T, v.B1, CX.T], [v.B1.T, -np.eye(nw), v.D11.T], [CX, v.D11, -g * np.eye(p1)]])
+            cons.append(0.5 * (H + H.T) << -MARGIN * np.eye(H.shape[0]))
         C2X = v.C2 @ X + v.D22 @ Y
         L2 = cp.bmat([[Q, C2X], [C2X.T, X]])
-        cons.append(0.5 * (L2 + L2.T) >> margin * np.eye(L2.shape[0]))
+        cons.append(0.5 * (L2 + L2.T) >> MARGIN * np.eye(L2.shape[0]))
     prob = cp.Problem(cp.Minimize(g + cp.trace(Q)), cons)
-    prob.solve(solver="CLARABEL")
-    return prob.status
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ("Solution may be inaccurate" is read from the status)
+        try:
+            prob.solve(solver="CLARABEL")
+        except cp.error.SolverError:
+            return "solver_error", False
+    ok = False
+    if prob.status in cp.settings.SOLUTION_PRESENT and X.value is not None:
+        Xv = 0.5 * (X.value + X.value.T)
+        K = np.linalg.solve(Xv.T, Y.value.T).T
+        ok = lmi_certificate(poly, Xv, K, pieces, hinf=True, h2=True)["ok"] and prob.status == "optimal"
+    return prob.status, ok
 
 
-def median_time(fn, repeats=REPEATS):
-    ts = []
-    out = None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), out
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
 
 
-def bench_thesis() -> bool:
-    poly = thesis_polytope()
-    region = Region.from_spec({})
-    plain_cvxpy(poly, region)  # warm-up (imports, first-call caches) for both
-    synthesize_polytope(poly, region=region)
-    t_plain, st_plain = median_time(lambda: plain_cvxpy(poly, region))
-    t_ours, res = median_time(lambda: synthesize_polytope(poly, region=region))
-    ratio = t_ours / t_plain
-    print("1. thesis polytope, mixed H2/Hinf + thesis region (median of", REPEATS, "runs)")
-    print(f"   plain cvxpy + Clarabel (no scaling, no certification): {t_plain * 1e3:8.1f} ms  "
-          f"status {st_plain}")
-    print(f"   synthesize_polytope (scaling + solve + certification):  {t_ours * 1e3:8.1f} ms  "
-          f"status {res.solver['status']} -> {res.status}")
-    print(f"   ratio {ratio:.2f}  (target <= {TARGET_DESIGN_RATIO})  "
-          f"{'PASS' if ratio <= TARGET_DESIGN_RATIO else 'FAIL'}")
-    return ratio <= TARGET_DESIGN_RATIO
-
-
-def random_polytope(n: int, nv: int, seed: int) -> Polytope:
-    rng = np.random.default_rng(seed)
-    A0 = rng.normal(size=(n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
-    B0 = rng.normal(size=(n, 2))
-    verts = []
-    for i in range(nv):
-        A = A0 + 0.01 * rng.normal(size=(n, n))
-        B = B0 + 0.01 * rng.normal(size=(n, 2))
-        C1 = np.vstack([rng.normal(size=(1, n)), np.zeros((2, n))])
-        D12 = np.vstack([np.zeros((1, 2)), np.eye(2)])
-        C2 = np.vstack([np.eye(n), np.zeros((2, n))])
-        D22 = np.vstack([np.zeros((n, 2)), 0.1 * np.eye(2)])
-        verts.append(Vertex(A=A, B1=B[:, :1].copy(), B2=B, C1=C1, D11=np.zeros((3, 1)), D12=D12,
-                            C2=C2, D22=D22, label=f"v{i}"))
-    return Polytope(tuple(verts))
-
-
-def bench_table(sizes, counts, solvers) -> bool:
-    region = Region.from_spec({"alpha": 0.5, "disk_radius": 100.0, "min_damping": 0.3})
+def row(label, poly, region, rows):
     obj = Objective(hinf_weight=1.0, h2_weight=1.0)
-    obj2 = Objective(hinf_weight=1.0, h2_weight=0.3)
-    print("\n2. scaling table: mixed H2/Hinf + region (alpha 0.5, r 100, zeta 0.3), 2 inputs")
-    print("   build = cvxpy expression tree, compile = cvxpy canonicalization (first solve),")
-    print("   setup speedup = (build + compile) / (parameter update + setup of a re-solve);")
-    print("   total speedup = (build + compile + solve) / (re-solve with new weights)")
-    print(f"   {'n':>3} {'N':>3} {'solver':>8} {'build s':>8} {'compile s':>9} {'solve s':>8} "
-          f"{'status':>18} {'re-setup s':>10} {'re-solve s':>10} {'setup x':>7} {'total x':>7}")
-    ok = True
-    for n in sizes:
-        for nv in counts:
-            poly = random_polytope(n, nv, seed=10 * n + nv)
-            sp = poly.transformed(np.diag(poly.balancing_scaling()))
-            for solver in solvers:
-                t0 = time.perf_counter()
-                prob = SynthesisProblem.for_design(sp, region, obj, margin=1e-6)
-                t_build = time.perf_counter() - t0
-                opts = SCS_TABLE_OPTS if solver == "SCS" else {}
-                raw = prob.solve(region, obj, solver=solver, **opts)
-                t_first = t_build + raw["wall_time_s"]
-                setup_first = t_build + raw["compile_time_s"]
-                raw2 = prob.solve(region, obj2, solver=solver, **opts)  # new weights, same compilation
-                t_resolve = raw2["wall_time_s"]
-                setup_re = raw2["compile_time_s"]
-                sx, tx = setup_first / setup_re, t_first / t_resolve
-                print(f"   {n:>3} {nv:>3} {solver:>8} {t_build:8.3f} {raw['compile_time_s']:9.3f} "
-                      f"{raw['solve_time_s']:8.3f} {raw['status']:>18} {setup_re:10.3f} "
-                      f"{t_resolve:10.3f} {sx:7.1f} {tx:7.1f}")
-                ok &= sx >= TARGET_RESOLVE_SPEEDUP
-    print(f"   re-solve setup speedup target >= {TARGET_RESOLVE_SPEEDUP} (every row): "
-          f"{'PASS' if ok else 'FAIL'}; the interior-point solve itself is not shortened")
-    return ok
+    t_plain, (st, plain_ok) = timed(lambda: plain_cvxpy(poly, region))
+    t_ours, res = timed(lambda: synthesize_polytope(poly, region=region, objective=obj))
+    ours_ok = res.status == "certified" and res.solver["name"] == "CLARABEL"
+    ratio = t_ours / t_plain
+    rows.append((ratio, plain_ok, ours_ok))
+    print(f"   {label:<28} {poly.n:>3} {len(poly):>3} {t_plain:9.2f} {st:>18} {'yes' if plain_ok else 'no':>4} "
+          f"{t_ours:9.2f} {res.status:>12} {len(res.stages):>6} {ratio:7.2f}", flush=True)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
-    warnings.simplefilter("ignore")
-    ok = bench_thesis()
-    if args.quick:
-        ok &= bench_table([3, 6, 10], [3, 8], ["CLARABEL"])
-    else:
-        ok &= bench_table([3, 6, 10, 20], [3, 8, 16], ["CLARABEL", "SCS"])
+    sizes = [3, 6, 10] if args.quick else [3, 6, 10, 20]
+    counts = [3, 10] if args.quick else [3, 10, 30]
+    region = Region.from_spec({"alpha": 0.05})
+    print("LMI synthesis with certification vs a plain cvxpy + Clarabel formulation of the same LMIs")
+    print("(mixed H2/Hinf, decay region alpha = 0.05 1/s, random families, dt = 0.02 s for discrete)")
+    print(f"   {'case':<28} {'n':>3} {'N':>3} {'plain s':>9} {'plain status':>18} {'ok':>4} "
+          f"{'ours s':>9} {'ours':>12} {'solves':>6} {'ratio':>7}")
+    rows: list = []
+    thesis = Polytope.from_models([tustin_d2c(arx_to_discrete_tf(a, b, 0, 0.05)) for a, b in TABLE_C1])
+    plain_cvxpy(thesis, thesis_region())  # warm-up (imports, first-call caches) for both
+    synthesize_polytope(thesis, region=thesis_region())
+    row("thesis polytope, thesis region", thesis, thesis_region(), rows)
+    for domain in ("continuous", "discrete"):
+        for n in sizes:
+            for nv in counts:
+                row(f"random family, {domain}", family_polytope(n, nv, domain), region, rows)
+    worst = max(r[0] for r in rows)
+    regress = [i for i, (_, p, o) in enumerate(rows) if p and not o]
+    print(f"\n   largest ratio {worst:.2f} (target <= {TARGET_RATIO}): {'PASS' if worst <= TARGET_RATIO else 'FAIL'}")
+    print(f"   rows where the plain formulation succeeds and ours does not: {len(regress)} "
+          f"({'PASS' if not regress else 'FAIL'})")
+    ok = worst <= TARGET_RATIO and not regress
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 

@@ -48,7 +48,7 @@ MIXED = {"hinf_weight": 1.0, "h2_weight": 1.0, "form": "squared"}
 
 def thesis_polytope() -> dict:
     models = [tustin_d2c(arx_to_discrete_tf(a, b, 0, 0.05)) for a, b in TABLE_C1.values()]
-    poly = Polytope.from_models(models, labels=list(TABLE_C1))
+    poly = Polytope.from_models(models, labels=list(TABLE_C1), basis="canonical")
     spec = poly.to_spec()
     spec["description"] = (
         "Thesis Table C.1 ARX models (dt = 0.05 s) -> Tustin d2c -> controllable canonical form "
@@ -80,7 +80,7 @@ def appendix_c_raw() -> dict:
 
 
 def compleib(name: str) -> dict:
-    src = json.loads(Path("/work/shared/data/compleib/plants.json").read_text())[name]
+    src = json.loads((HERE / "compleib" / "plants.json").read_text())[name]
     v = {k: src[k] for k in ("A", "B1", "B2", "C1", "D11", "D12")}
     v["label"] = name
     v["C2"], v["D22"] = src["C1"], src["D12"]

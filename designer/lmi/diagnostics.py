@@ -267,7 +267,7 @@ def diagnose_infeasibility(
                              h2_bound=sug if which == "h2" else obj.h2_bound)
             verified = feasible(poly, region, test)
             relaxations.append({"key": key, "requested": b, "boundary": best, "suggested": sug,
-                                "verified": verified})
+                                "verified": verified, "other_pieces_removed": False})
             if verified:
                 suggestions.append(f"set {key} = {sug:g} (requested {b:g}; optimum under the region about "
                                    f"{best:.6g}): re-solved, feasible")

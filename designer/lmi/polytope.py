@@ -129,19 +129,19 @@ class Vertex:
         )
 
     def controllable(self, *, rtol: float = CONTROLLABILITY_RTOL) -> bool:
-        """Rank test of ``[B2, A B2, …]`` (columns normalized, relative singular values)."""
+        """Popov–Belevitch–Hautus test: ``[A − λ I, B2]`` has full row rank at every
+        eigenvalue λ of A (smallest singular value above ``rtol · ‖[A, B2]‖``). Unlike the
+        rank of ``[B2, A B2, …]`` it stays reliable at high orders."""
         n = self.n
-        blocks, Mk = [], self.B2
-        for _ in range(n):
-            blocks.append(Mk)
-            Mk = self.A @ Mk
-            s = np.linalg.norm(Mk)
-            if s > 0:
-                Mk = Mk / s
-        Wc = np.hstack(blocks)
-        Wc = Wc / np.maximum(np.linalg.norm(Wc, axis=0), 1e-300)
-        sv = np.linalg.svd(Wc, compute_uv=False)
-        return bool(sv.size and sv[min(n, sv.size) - 1] > rtol * sv[0])
+        if n == 0:
+            return True
+        scale = max(float(np.linalg.norm(np.hstack([self.A, self.B2]), 2)), 1e-300)
+        for lam in np.linalg.eigvals(self.A):
+            M = np.hstack([self.A - lam * np.eye(n), self.B2])
+            sv = np.linalg.svd(M, compute_uv=False)
+            if sv[n - 1] <= rtol * scale:
+                return False
+        return True
 
 
 def _angle_deg(u: np.ndarray, v: np.ndarray) -> float:
@@ -431,14 +431,16 @@ class Polytope:
         poly = cls(tuple(verts), basis="controllable_canonical",
                    basis_info={"description": _CANONICAL_DESC,
                                "row_col_norm_ratio": row_col_norm_ratio(verts)})
-        poly.check_controllability()
         if basis == "canonical":
+            poly.check_controllability()
             return poly
         if basis != "balanced":
             raise DimensionError(f"basis: expected 'balanced' or 'canonical', got {basis!r}")
         c = poly.centre()
         T, info = conditioning_transform(c.A, np.hstack([c.B2]), c.measurement, dt=0.0)
-        return poly._conditioned(T, info, "balanced_canonical", _BALANCED_DESC)
+        out = poly._conditioned(T, info, "balanced_canonical", _BALANCED_DESC)
+        out.check_controllability()  # (in the well-conditioned basis)
+        return out
 
     @classmethod
     def from_sampled(
@@ -502,8 +504,8 @@ class Polytope:
         layout = (("plant", n),) + ((("memory", mem),) if mem else ())
         poly = cls(tuple(verts), basis="sampled_canonical", dt=dt, layout=layout,
                    basis_info={"description": _SAMPLED_DESC, "row_col_norm_ratio": row_col_norm_ratio(verts)})
-        poly.check_controllability()
         if basis == "canonical":
+            poly.check_controllability()
             return poly
         if basis != "balanced":
             raise DimensionError(f"basis: expected 'balanced' or 'canonical', got {basis!r}")
@@ -513,7 +515,9 @@ class Polytope:
         Tp, info = conditioning_transform(Phi, Gam, H, dt=dt)
         T = np.eye(poly.n)
         T[:n, :n] = Tp
-        return poly._conditioned(T, info, "sampled_balanced", _SAMPLED_BALANCED_DESC)
+        out = poly._conditioned(T, info, "sampled_balanced", _SAMPLED_BALANCED_DESC)
+        out.check_controllability()
+        return out
 
     def _conditioned(self, T, info, tag, desc) -> Polytope:
         before = row_col_norm_ratio(self.vertices)

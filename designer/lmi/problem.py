@@ -13,7 +13,9 @@ de Oliveira, Geromel & Bernussou 2002), writing ``AX_i = A_i X + B2_i Y`` and
   (linear form: ``γ I`` in both of the last diagonal blocks)
 * H2: continuous ``[[AX + AXᵀ, B1], [B1ᵀ, −I]] ≺ 0``, discrete
   ``[[X, AX, B1], [AXᵀ, X, 0], [B1ᵀ, 0, I]] ≻ 0`` (X above the closed-loop Gramian), and
-  ``[[Q, C2 X + D22 Y], [·ᵀ, X]] ≻ 0`` give ``‖T2‖² < tr Q``
+  ``[[Q, C2 X + D22 Y], [·ᵀ, X]] ≻ 0`` give ``‖T2‖² < tr Q``; rows of z2 that read the state
+  only and identically at every vertex (``z2 = [W x; ρ u]``) enter as ``tr(W X Wᵀ)``, linear
+  in X, so the Schur block has the size of the remaining rows plus n
 * gain (optional): in the polytope's basis ``[[X X0 + X0 X − X0², Yᵀ], [Y, μ I]] ⪰ 0``
   gives ``‖K‖² ≤ μ`` (convex-concave linearization of ``X² ⪰ YᵀY/μ`` at ``X0``, because
   ``X² ⪰ X X0 + X0 X − X0²``); written in the solve basis (``x_polytope = G x``) by a
@@ -84,7 +86,8 @@ class SynthesisProblem:
     hinf_bound, h2_bound : bool
         Include the hard-bound constraints.
     margin : float
-        Strictness margin ε (≺ 0 is imposed as ⪯ −ε I).
+        Strictness margin ε (≺ 0 is imposed as ⪯ −ε I; ``−ε max(1, ‖A_i‖) I`` for the blocks
+        holding ``A X``).
     gain : {None, "bound", "minimize", "center", "surrogate"}
         ``"bound"``/``"minimize"``: add the linearized gain LMI with ``μ`` bounded by a
         Parameter / minimized. ``"center"``: maximize ``t`` with ``X_polytope ⪰ t I`` (the
@@ -119,6 +122,10 @@ class SynthesisProblem:
         self.discrete = polytope.dt > 0
         n, m = polytope.n, polytope.m
         eps = self.margin
+        # blocks with A X terms get the margin relative to the size of A (the solver's
+        # tolerances are relative to the data: a fast continuous plant has ‖A‖ ≫ 1)
+        self.dyn_scale = max(1.0, max(float(np.linalg.norm(v.A, 2)) for v in polytope.vertices))
+        eps_d = eps * self.dyn_scale
         X = cp.Variable((n, n), symmetric=True, name="X")
         Y = cp.Variable((m, n), name="Y")
         self.X, self.Y = X, Y
@@ -142,7 +149,7 @@ class SynthesisProblem:
             L, M = typ.LM_from(w)
             for AX in AXs:
                 F = _sym(_cg_block(L, M, X, AX))
-                cons.append(F << -eps * np.eye(F.shape[0]))
+                cons.append(F << -eps_d * np.eye(F.shape[0]))
         self.gam = cp.Variable(name="gamma", nonneg=True) if self.hinf else None
         self.Q = None
         if self.hinf:
@@ -157,15 +164,27 @@ class SynthesisProblem:
                         [v.B1.T, np.zeros((nw, n)), w_blk, v.D11.T],
                         [np.zeros((p1, n)), CX, v.D11, self.gam * np.eye(p1)],
                     ])
-                    cons.append(_sym(H) >> eps * np.eye(H.shape[0]))
+                    cons.append(_sym(H) >> eps_d * np.eye(H.shape[0]))
                 else:
                     w_blk = -np.eye(nw) if form == "squared" else -self.gam * np.eye(nw)
                     H = cp.bmat([[AX + AX.T, v.B1, CX.T], [v.B1.T, w_blk, v.D11.T],
                                  [CX, v.D11, -self.gam * np.eye(p1)]])
-                    cons.append(_sym(H) << -eps * np.eye(H.shape[0]))
+                    cons.append(_sym(H) << -eps_d * np.eye(H.shape[0]))
+        self.h2_expr = None
         if self.h2:
-            p2 = polytope.vertices[0].C2.shape[0]
-            self.Q = cp.Variable((p2, p2), symmetric=True, name="Q")
+            # rows of z2 that read the state only, identically at every vertex (z2 = [W x; ρ u]
+            # of the identified polytopes), enter tr(C X Cᵀ) linearly; only the other rows need
+            # the Schur block [[Q, C X + D Y], [·, X]] (size p + n instead of p2 + n)
+            C2s = [v.C2 for v in polytope.vertices]
+            D22s = [v.D22 for v in polytope.vertices]
+            lin_rows = [r for r in range(C2s[0].shape[0])
+                        if all(not np.any(D[r]) for D in D22s) and all(np.array_equal(C[r], C2s[0][r]) for C in C2s)]
+            rest = [r for r in range(C2s[0].shape[0]) if r not in lin_rows]
+            Cr = C2s[0][lin_rows]
+            self.h2_expr = cp.trace(Cr @ X @ Cr.T) if lin_rows else 0
+            if rest:
+                self.Q = cp.Variable((len(rest), len(rest)), symmetric=True, name="Q")
+                self.h2_expr = self.h2_expr + cp.trace(self.Q)
             lyap_implied = self.hinf and form == "squared"
             for v, AX in zip(polytope.vertices, AXs, strict=True):
                 nw = v.B1.shape[1]
@@ -173,19 +192,20 @@ class SynthesisProblem:
                     if self.discrete:
                         L1 = cp.bmat([[X, AX, v.B1], [AX.T, X, np.zeros((n, nw))],
                                       [v.B1.T, np.zeros((nw, n)), np.eye(nw)]])
-                        cons.append(_sym(L1) >> eps * np.eye(L1.shape[0]))
+                        cons.append(_sym(L1) >> eps_d * np.eye(L1.shape[0]))
                     else:
                         L1 = cp.bmat([[AX + AX.T, v.B1], [v.B1.T, -np.eye(nw)]])
-                        cons.append(_sym(L1) << -eps * np.eye(L1.shape[0]))
-                CX = v.C2 @ X + v.D22 @ Y
-                L2 = cp.bmat([[self.Q, CX], [CX.T, X]])
-                cons.append(_sym(L2) >> eps * np.eye(L2.shape[0]))
+                        cons.append(_sym(L1) << -eps_d * np.eye(L1.shape[0]))
+                if rest:
+                    CX = v.C2[rest] @ X + v.D22[rest] @ Y
+                    L2 = cp.bmat([[self.Q, CX], [CX.T, X]])
+                    cons.append(_sym(L2) >> eps * np.eye(L2.shape[0]))
         obj = 0
         if self.hinf:
             if hinf_bound:
                 cons.append(self.gam <= par("hinf_bound_param", nonneg=True))
         if self.h2 and h2_bound:
-            cons.append(cp.trace(self.Q) <= par("h2_bound_param", nonneg=True))
+            cons.append(self.h2_expr <= par("h2_bound_param", nonneg=True))
         self.mu = None
         self.t = None
         G = np.eye(n) if gain_basis is None else np.asarray(gain_basis, dtype=float)
@@ -229,7 +249,7 @@ class SynthesisProblem:
             if self.hinf:
                 obj = obj + par("hinf_weight", nonneg=True) * self.gam
             if self.h2:
-                obj = obj + par("h2_weight", nonneg=True) * cp.trace(self.Q)
+                obj = obj + par("h2_weight", nonneg=True) * self.h2_expr
         self.has_hinf_bound, self.has_h2_bound = bool(hinf_bound), bool(h2_bound)
         self.problem = cp.Problem(cp.Minimize(obj), cons)
         self.last_solver = None
@@ -317,7 +337,7 @@ class SynthesisProblem:
             out["X"] = 0.5 * (X + X.T)
             out["Y"] = np.asarray(self.Y.value, dtype=float)
             out["gam"] = float(self.gam.value) if self.hinf else None
-            out["trQ"] = float(np.trace(self.Q.value)) if self.h2 else None
+            out["trQ"] = float(self.h2_expr.value) if self.h2 else None
             out["mu"] = None if self.mu is None else float(self.mu.value) * self._mu_ref
             out["t"] = None if self.t is None else float(self.t.value)
         return out

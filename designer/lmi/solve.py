@@ -49,7 +49,7 @@ __all__ = [
 SOLVER_TOLERANCES = {"CLARABEL": 1e-8, "SCS": 1e-6, "CVXOPT": 1e-8}
 #: Strictness margin ε = MARGIN_FACTOR · tolerance (so that a solution that violates an LMI by
 #: the solver's tolerance still satisfies the strict inequality).
-MARGIN_FACTOR = 10.0
+MARGIN_FACTOR = 3.0
 #: Re-solves in the basis of the previous solution's X (step 3 above).
 RECENTER = 2
 #: Convex-concave iterations of the gain stage, and their relative stopping decrease.
@@ -278,8 +278,11 @@ def solve_gain(
     label: str = "LMI",
     recenter: int = RECENTER,
     presolve: bool = True,
+    solver_options: dict | None = None,
 ) -> GainSolution:
-    """Solve the LMI problem of ``objective`` on ``polytope`` and ``region``; see module doc."""
+    """Solve the LMI problem of ``objective`` on ``polytope`` and ``region``; see module doc.
+
+    ``solver_options`` are passed to every solve (over the defaults of :func:`solver_options`)."""
     import cvxpy as cp
 
     solver = check_solver(solver)
@@ -297,7 +300,7 @@ def solve_gain(
             prob = SynthesisProblem.for_design(sp, region, obj_s, margin=eps_, gain=gain, gain_basis=T)
         build = time.perf_counter() - t_build
         raw = prob.solve(region, obj_s, solver=slv, X0=None if X0 is None else X0 * c * c, mu_max=mu_max,
-                         mu_ref=mu_ref, t0=t0)
+                         mu_ref=mu_ref, t0=t0, **(solver_options or {}))
         raw["build_time_s"] = build
         att = {"status": raw["status"], "raw": raw, "T": T, "prob": prob, "solver": slv, "basis": basis_name,
                "margin": eps_, "c": c}
@@ -337,8 +340,8 @@ def solve_gain(
     def refine(att) -> bool:
         if "X" not in att:
             return True
-        if not gain_mode and (_rank(att) < 3 or np.linalg.cond(att["Xs"]) > RECENTER_COND):
-            return True
+        if not gain_mode and (_rank(att) < 2 or np.linalg.cond(att["Xs"]) > RECENTER_COND):
+            return True  # (an inaccurate status whose certificate holds is not a reason)
         # (with a gain stage the first stage only gives the optimal level: an H∞ optimum
         # reached as ‖K‖ → ∞ has a nearly singular X in any basis, only the scale matters)
         lev = _level(att, objective) if perf else None
@@ -393,9 +396,10 @@ def solve_gain(
         att = attempt(Tn, solver, eps, f"re-centred {k + 1}", c=cn)
         if att["raw"]["error"] and best["solver"] != solver:
             att = attempt(Tn, best["solver"], best["margin"], f"re-centred {k + 1}", c=cn)
-        if _better_level(att, best, objective) if gain_mode else _better(att, best, objective):
+        improved = _better_level(att, best, objective) if gain_mode else _better(att, best, objective)
+        if improved:
             best = att
-        if not refine(best):
+        if not improved or not refine(best):
             break
     _accept(out, best)
     if ("X" in best and gain_mode and objective.uses_hinf and not objective.uses_h2 and len(polytope) == 1

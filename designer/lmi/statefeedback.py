@@ -52,6 +52,7 @@ def synthesize_polytope(
     progress=None,
     key_prefix: str = "region",
     objective_prefix: str = "objective",
+    solver_options: dict | None = None,
 ) -> SynthesisResult:
     """Mixed H2/H∞ state feedback with pole region on a :class:`Polytope`.
 
@@ -79,6 +80,10 @@ def synthesize_polytope(
         Solver retried (with its own tolerance and margin) when ``solver`` raises an error.
     progress : callable(str) or None
         Called after each solve (and the certification) with what was done and its time.
+    key_prefix, objective_prefix : str
+        Config key prefixes the diagnostics' suggestions name (``"lmi.region"``).
+    solver_options : dict, optional
+        Extra options for every solve (e.g. ``{"max_iter": 1000}``).
     """
     region = Region() if region is None else region
     objective = Objective(h2_weight=1.0 if polytope.has_h2 else 0.0) if objective is None else objective
@@ -87,7 +92,7 @@ def synthesize_polytope(
     warns = list(warnings_list or [])
     lmi_region = region.lmi(polytope.dt)
     sol = solve_gain(polytope, region, objective, solver=solver, fallback=fallback, margin=margin, scale=scale,
-                     progress=progress, label="LMI state feedback")
+                     progress=progress, label="LMI state feedback", solver_options=solver_options)
     warns.extend(sol.warnings)
     if sol.K is None or not sol.cc["ok"]:
         # no certified solution: is the request itself (region and hard bounds) infeasible?

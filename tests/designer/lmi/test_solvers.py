@@ -33,6 +33,8 @@ def thesis_poly():
 def _psd_symmetric(prob, rng):
     for var in prob.problem.variables():
         val = rng.normal(size=var.shape)
+        if var.attributes.get("nonneg"):
+            val = np.abs(val)
         var.value = 0.5 * (val + val.T) if var.attributes.get("symmetric") else val
     n_psd = 0
     for c in prob.problem.constraints:
@@ -152,14 +154,16 @@ def test_solver_warnings_reach_the_result_and_never_escape():
     assert any("Solution may be inaccurate" in w for w in out["warnings"])
 
 
-def test_inaccurate_solve_is_listed_in_the_synthesis_warnings():
-    poly = Polytope.from_models(thesis_models(), basis="canonical")
+def test_inaccurate_solve_is_listed_in_the_synthesis_warnings(thesis_poly):
+    # SCS limited to 200 iterations: inaccurate solves, whose warnings must be in the result
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        res = synthesize_polytope(poly, region=thesis_region(), scale=False)
+        res = synthesize_polytope(thesis_poly, region=thesis_region(), solver="SCS",
+                                  solver_options={"max_iters": 200})
     inaccurate = [s for s in res.stages if s["status"] == "optimal_inaccurate"]
-    assert inaccurate, "expected the raw canonical solve to be inaccurate (issue 3)"
+    assert inaccurate
     assert any("Solution may be inaccurate" in w for w in res.warnings)
+    assert res.status != "certified" or res.certification.ok
 
 
 def test_progress_is_called_after_every_solve(thesis_poly):
