@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import DesignConfig
+from .config import NONE, DesignConfig
 
 __all__ = ["PlantFacts", "plant_facts", "Derived", "derive_defaults", "SETTLING_BAND"]
 
@@ -196,7 +196,7 @@ def _median(vals) -> float:
     return float(np.median(np.asarray(vals, dtype=float)))
 
 
-def derive_defaults(cfg: DesignConfig, models) -> tuple[dict, Derived]:
+def derive_defaults(cfg: DesignConfig, models, *, domain: str = "discrete") -> tuple[dict, Derived]:
     """Fill every derived key ``cfg`` leaves open.
 
     Returns
@@ -290,26 +290,34 @@ def derive_defaults(cfg: DesignConfig, models) -> tuple[dict, Derived]:
     zmin = min((z for _, z in light), default=None)
     zeta = 0.5 if zmin is None else min(0.5, 0.8 * zmin)
     omega_max = max(float(np.max(np.abs(f.stable_modes), initial=0.0)) for f in facts)
-    radius = max(10 * target, 1.5 * omega_max)
-    radius_why = f"max(10 x target speed, 1.5 x fastest open-loop pole {_fmt(omega_max)})"
-    if radius > 0.8 * math.pi / dt:
-        radius = 0.8 * math.pi / dt
-        radius_why += f", capped at 0.8 pi/dt = {_fmt(radius)}"
+    if domain == "discrete":
+        radius, radius_why = NONE, ("none in the discrete domain: a bound on the natural frequency would "
+                                    "exclude z near 0, where the delay and input-memory states belong; the "
+                                    "control effort is bounded by the H2 weight on u instead")
+    else:
+        radius = max(10 * target, 1.5 * omega_max)
+        radius_why = f"max(10 x target speed, 1.5 x fastest open-loop pole {_fmt(omega_max)})"
+        if radius > 0.8 * math.pi / dt:
+            radius = 0.8 * math.pi / dt
+            radius_why += f", capped at 0.8 pi/dt = {_fmt(radius)}"
     put("lmi.region.alpha", alpha, alpha_why)
     put("lmi.region.min_damping", zeta, "0.5" if zmin is None else
         f"min(0.5, 0.8 x the damping {_fmt(zmin)} of the least damped structural resonance) (it keeps "
         "most of its own damping)")
     put("lmi.region.disk_radius", radius, radius_why)
     z_ctrl = v["lmi.region.min_damping"] if v["lmi.region.min_damping"] not in (None, "none") else zeta
-    r_ctrl = v["lmi.region.disk_radius"] if v["lmi.region.disk_radius"] not in (None, "none") else radius
+    r_ctrl = v["lmi.region.disk_radius"] if v["lmi.region.disk_radius"] is not None else radius
     obs_alpha = min(2.0 * target, 0.3 / dt)
     put("lmi.observer.alpha", obs_alpha, "2 x the target closed-loop speed (at most 0.3/dt): the estimate "
         "settles before the state feedback acts on it")
     put("lmi.observer.min_damping", z_ctrl, "the controller's damping")
-    r_obs = max(2.0 * r_ctrl, 2.0 * obs_alpha)
-    if r_obs > 0.8 * math.pi / dt:
-        r_obs = max(0.8 * math.pi / dt, 1.5 * obs_alpha)
-    put("lmi.observer.disk_radius", r_obs, "2 x the controller's disk radius (at most 0.8 pi/dt)")
+    if domain == "discrete" or r_ctrl == NONE:
+        put("lmi.observer.disk_radius", NONE, "none, as the controller's region")
+    else:
+        r_obs = max(2.0 * r_ctrl, 2.0 * obs_alpha)
+        if r_obs > 0.8 * math.pi / dt:
+            r_obs = max(0.8 * math.pi / dt, 1.5 * obs_alpha)
+        put("lmi.observer.disk_radius", r_obs, "2 x the controller's disk radius (at most 0.8 pi/dt)")
     put("lmi.integrator_weight", 1.0, "1 (normalized units: the integral of y / output_scale)")
     put("rfl.poles", [-target, -1.25 * target, -1.5 * target], "-(target closed-loop speed) x [1, 1.25, 1.5]")
     put("rfl.band", [omega_ol / 10.0, min(10.0 * target, 0.5 * math.pi / dt)],
@@ -415,8 +423,6 @@ def derive_requirements(values: dict, scenarios, *, alpha_eff: float, alpha_rule
     ``ln(1/band)/alpha_eff``: the output-feedback loop on off-nominal plants); the actuator range
     implies the saturation budget and the noise-to-control limit.
     """
-    u_half = 0.5 * (values["controller.u_max"] - values["controller.u_min"])
-    noise = values["validation.noise_std"] or 0.0
     limits, rules = {}, {}
     ts = 2.0 * math.log(1.0 / SETTLING_BAND) / max(alpha_eff, 1e-12)
     for sc in scenarios:
@@ -435,10 +441,24 @@ def derive_requirements(values: dict, scenarios, *, alpha_eff: float, alpha_rule
         lim["saturated_fraction"] = 0.10
         rule["saturated_fraction"] = "10 % of the samples (a linear design may touch the limits briefly)"
         limits[name], rules[name] = lim, rule
-    loop = {"min_disk_margin": 0.25,
-            "noise_to_control_gain": (0.05 * u_half / noise) if noise > 0 else None}
-    loop_rules = {"min_disk_margin": "0.25 (symmetric disk margin: gain variations in [0.78, 1.29] "
-                                     "and 14 deg of phase at once)",
-                  "noise_to_control_gain": ("0.05 x half the actuator range / noise_std: sensor noise moves "
-                                            "the actuator by at most 5 % of its half-range (std)")}
+    loop, loop_rules = loop_requirements(values)
     return {"scenarios": limits, "loop": loop}, {"scenarios": rules, "loop": loop_rules}
+
+
+def loop_requirements(values: dict) -> tuple[dict, dict]:
+    """Loop-level limits (disk margin on every vertex, noise-to-control gain) with their rules;
+    the config's ``requirements.*`` values win (``"none"`` switches one off)."""
+    u_half = 0.5 * (values["controller.u_max"] - values["controller.u_min"])
+    noise = values["validation.noise_std"] or 0.0
+    limits = {"min_disk_margin": 0.25, "noise_to_control_gain": (0.05 * u_half / noise) if noise > 0 else None}
+    rules = {"min_disk_margin": "0.25 (symmetric disk margin: gain variations in [0.78, 1.29] and 14 deg of "
+                                "phase at once)",
+             "noise_to_control_gain": ("0.05 x half the actuator range / noise_std: sensor noise moves the "
+                                       "actuator by at most 5 % of its half-range (std; the H2 norm of the "
+                                       "linear deployed loop from sensor noise to the command)")}
+    for key in limits:
+        given = values.get(f"requirements.{key}")
+        if given is not None:
+            limits[key] = None if given == NONE else float(given)
+            rules[key] = "set in the config"
+    return limits, rules

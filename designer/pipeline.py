@@ -193,7 +193,7 @@ def _reduce(cfg: DesignConfig, models):
 # ---------------------------------------------------------------------------------------
 # stage 2-3: domain, polytope, LMI synthesis, observer
 # ---------------------------------------------------------------------------------------
-def choose_domain(values: dict, models, derived) -> tuple[str, str]:
+def choose_domain(values: dict, models) -> tuple[str, str]:
     """``(domain, reason)``: the configured domain, or the automatic choice with its reason.
 
     The automatic choice is the discrete domain: the deployed controller is discrete, and a
@@ -298,20 +298,183 @@ def _lmi_design(models, values, domain, derived, prog):
     for prefix in ("lmi.region", "lmi.observer"):
         spec = _region_spec(values, prefix)
         res = solve(prefix, spec)
-        derived_alpha = f"{prefix}.alpha" in derived.values
-        if res.status == "infeasible" and derived_alpha and spec["alpha"]:
-            best = (res.diagnostics or {}).get("largest_feasible_alpha")
-            if best is not None and best > 0:
-                new = 0.8 * best
-                prog.note(f"{prefix}: derived alpha {spec['alpha']:.4g} is infeasible; backing off to "
-                          f"0.8 x the largest feasible {best:.4g}")
-                spec = {**spec, "alpha": new}
-                derived.set(f"{prefix}.alpha", new, derived.rules[f"{prefix}.alpha"] + "; infeasible, backed "
-                            f"off to 0.8 x the largest feasible decay rate {best:.4g}")
-                values[f"{prefix}.alpha"] = new
-                res = solve(prefix, spec)
+        tried = 0
+        while res.status == "infeasible" and tried < 3:
+            relax = _derived_relaxation(res, derived, prefix)
+            if relax is None:
+                break
+            key, new, why = relax
+            piece = key.rsplit(".", 1)[1]
+            prog.note(f"{key}: derived value {spec[piece]:.4g} is infeasible; {why}")
+            spec = {**spec, piece: new}
+            derived.set(key, new, derived.rules[key] + f"; infeasible as derived, {why}")
+            values[key] = new
+            res = solve(prefix, spec)
+            tried += 1
         out[prefix] = res
     return poly, design_poly, out["lmi.region"], out["lmi.observer"]
+
+
+#: Effort weights tried, in normalized units, when ``polytope.rho`` is derived: Bryson's rule
+#: (weight 1 on a full half-range command against an output-scale state) first, then heavier.
+RHO_STEPS = (1.0, 3.0, 10.0, 30.0, 100.0)
+#: (effort weight, observer-speed factor) pairs tried in order when both are derived: heavier
+#: effort first; then slower observers (sensor noise reaches the command through the observer).
+TUNING_STEPS = ((1.0, 1.0), (3.0, 1.0), (10.0, 1.0), (3.0, 0.5), (10.0, 0.5), (30.0, 0.5),
+                (10.0, 0.25), (30.0, 0.25), (100.0, 0.25))
+
+
+@dataclass
+class _Tuned:
+    """One LMI design attempt with its deployed loop (see :func:`_tuned_lmi`)."""
+
+    rho: float
+    poly: object
+    design_poly: object
+    res: object
+    obs: object
+    section: dict | None
+    cert: object
+    extra: object
+    Ms: list
+    noise_gains: list
+    disk_margins: list
+
+    @property
+    def proved(self) -> bool:
+        return self.cert is not None and self.cert.proved and (self.extra is None or self.extra.proved)
+
+    def meets(self, limits: dict) -> bool:
+        ng, dm = limits.get("noise_to_control_gain"), limits.get("min_disk_margin")
+        return (self.proved and (ng is None or max(self.noise_gains) <= ng)
+                and (dm is None or min(self.disk_margins) >= dm))
+
+    def summary(self) -> dict:
+        return {"rho": self.rho, "status": self.res.status, "proved": self.proved,
+                "max_noise_to_control_gain": max(self.noise_gains) if self.noise_gains else None,
+                "min_disk_margin": min(self.disk_margins) if self.disk_margins else None}
+
+
+def _noise_gains(section, triples, dt) -> list[float]:
+    """Steady-state std(u) / std(sensor noise) of the linear deployed loop per plant: the H2 norm
+    from the output disturbance (what white sensor noise is to the runtime) to the command."""
+    from .analysis.norms import h2_norm_discrete
+    from .control.deploy import closed_loop_system
+
+    out = []
+    for t in triples:
+        A, B, C, D = closed_loop_system(t, section, dt)
+        out.append(float(h2_norm_discrete(A, B[:, 1:2], C[1:2], D[1:2, 1:2])))
+    return out
+
+
+def _attempt(rho, models, values, domain, derived, prog) -> _Tuned:
+    from .analysis.margins import loop_margins
+    from .control.deploy import controller_state_space
+
+    dt = values["controller.dt"]
+    values["polytope.rho"] = rho
+    poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog)
+    section = _deployed_section(poly, res, obs, values, domain)
+    if section is None:
+        return _Tuned(rho, poly, design_poly, res, obs, None, None, None, [], [], [])
+    vertices = _vertex_models_physical(poly, values, domain)
+    cert, extra, Ms = _loop_certificate(section, vertices, values, domain, poly.labels)
+    triples = _sampled_triples(vertices, dt, domain)
+    Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
+    margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False).disk_margin) for t in triples]
+    return _Tuned(rho, poly, design_poly, res, obs, section, cert, extra, Ms, _noise_gains(section, triples, dt),
+                  margins)
+
+
+def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits) -> _Tuned:
+    """LMI design, observer and deployed-loop certificate, tuned when the config leaves it open.
+
+    With a derived effort weight (and observer region) the pairs of :data:`TUNING_STEPS` are
+    tried in order until the deployed loop is proved on the polytope and meets the loop
+    requirements (noise-to-control gain, disk margin) on every vertex; the first such design is
+    kept, else the proved design closest to its limits, else the last one.
+    """
+    rho_given = cfg.given("polytope.rho")
+    obs_given = cfg.given("lmi.observer.alpha")
+    alpha0 = values["lmi.observer.alpha"]
+    steps = [(r, f) for r, f in TUNING_STEPS if (not obs_given or f == 1.0)]
+    if rho_given:
+        steps = [(values["polytope.rho"], f) for f in dict.fromkeys(f for _, f in steps)]
+    steps = list(dict.fromkeys(steps))
+    tuning = len(steps) > 1
+    tries: list[tuple[tuple, _Tuned]] = []
+    for rho, f in steps:
+        if not obs_given and alpha0 not in (None, NONE):
+            values["lmi.observer.alpha"] = alpha0 * f
+        t = _attempt(rho, models, values, domain, derived, prog)
+        tries.append(((rho, f), t))
+        if tuning:
+            a = t.summary()
+            prog.note(f"polytope.rho = {rho:g}, observer speed x{f:g}: synthesis {a['status']}, deployed loop "
+                      f"{'proved' if a['proved'] else 'not proved'}"
+                      + (f", noise-to-control gain {a['max_noise_to_control_gain']:.3g} (limit "
+                         f"{_fmt_lim(loop_limits.get('noise_to_control_gain'))}), disk margin "
+                         f"{a['min_disk_margin']:.3g} (limit {_fmt_lim(loop_limits.get('min_disk_margin'))})"
+                         if t.section is not None else ""))
+        if t.section is None or t.meets(loop_limits):
+            break
+    (rho, f), best = next((x for x in tries if x[1].meets(loop_limits)), None) or max(
+        (x for x in tries if x[1].proved), key=lambda x: _closeness(x[1], loop_limits), default=tries[-1])
+    values["polytope.rho"] = rho
+    if not obs_given and alpha0 not in (None, NONE):
+        values["lmi.observer.alpha"] = alpha0 * f
+    if tuning:
+        tried = "; ".join(f"(rho {r:g}, observer x{g:g}): " + ("meets" if t.meets(loop_limits) else "proved"
+                                                              if t.proved else t.res.status) for (r, g), t in tries)
+        rule = ("tuned: the first (effort weight, observer-speed factor) of the sequence "
+                + ", ".join(f"({r:g}, {g:g})" for r, g in steps)
+                + " (normalized units; Bryson's rule first, then heavier effort penalties and slower observers) "
+                  "for which the deployed loop is proved stable on the polytope and meets the noise-to-control "
+                  f"and disk-margin requirements on every vertex; tried {tried}")
+        if not rho_given:
+            derived.set("polytope.rho", rho, rule)
+        if not obs_given and f != 1.0:
+            derived.set("lmi.observer.alpha", values["lmi.observer.alpha"],
+                        derived.rules.get("lmi.observer.alpha", "") + f"; x{f:g} by the tuning ({rule})")
+    return best
+
+
+def _closeness(t: _Tuned, limits: dict) -> float:
+    """How close a proved design comes to its loop requirements: the smallest limit ratio (> 1 met)."""
+    ratios = []
+    ng, dm = limits.get("noise_to_control_gain"), limits.get("min_disk_margin")
+    if ng is not None and t.noise_gains:
+        ratios.append(ng / max(max(t.noise_gains), 1e-300))
+    if dm is not None and t.disk_margins:
+        ratios.append(min(t.disk_margins) / dm)
+    return min(ratios) if ratios else 1.0
+
+
+def _fmt_lim(x) -> str:
+    return "none" if x is None else f"{x:.3g}"
+
+
+#: Safety factor applied to a feasibility boundary found by the diagnostics when a derived
+#: region piece is relaxed (decay and damping: a fraction of the largest feasible value;
+#: disk radius: a multiple of the smallest feasible one).
+BACKOFF = 0.8
+
+
+def _derived_relaxation(res, derived, prefix):
+    """``(key, value, why)``: relax the first derived region piece the diagnostics found a verified
+    feasible boundary for (with the other pieces kept), or None."""
+    for rel in (res.diagnostics or {}).get("relaxations", []):
+        key = rel.get("key")
+        if key not in derived.values or not rel.get("verified") or rel.get("other_pieces_removed"):
+            continue
+        b = float(rel["boundary"])
+        if key.endswith("disk_radius"):
+            return key, b / BACKOFF, (f"backed off to {1 / BACKOFF:g} x the smallest feasible radius {b:.4g} "
+                                      "(verified by the diagnostics)")
+        return key, BACKOFF * b, (f"backed off to {BACKOFF:g} x the largest feasible value {b:.4g} (verified by "
+                                  "the diagnostics)")
+    return None
 
 
 # ---------------------------------------------------------------------------------------
@@ -577,11 +740,7 @@ def _scenarios_and_limits(cfg, values, derived, models, sigma, srule, wbw, brule
         for key, val in given.items():
             limits["scenarios"][sc["name"]][key] = None if val == NONE else val
             rules["scenarios"][sc["name"]][key] = "set in the config"
-    for key in ("min_disk_margin", "noise_to_control_gain"):
-        val = values.get(f"requirements.{key}")
-        if val is not None:
-            limits["loop"][key] = None if val == NONE else val
-            rules["loop"][key] = "set in the config"
+
     scenarios = [Scenario.from_dict(d, noise_std=values["validation.noise_std"]) for d in dicts]
     return scenarios, limits, rules
 
@@ -650,7 +809,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
     ``models`` (identified models of ``cfg.recordings``) skips the identification (sweeps).
     """
     from . import budget
-    from .defaults import derive_defaults
+    from .defaults import derive_defaults, loop_requirements
     from .simulation.scenarios import interior_plants, run_validation_suite
 
     prog = progress or _Progress(STAGES, enabled=False)
@@ -662,23 +821,25 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                 models, notes = _identify(cfg)
         full_models = models
         models, reductions = _reduce(cfg, models)
-        values, derived = derive_defaults(cfg, models)
+        domain, domain_rule = choose_domain(cfg.values, models)
+        values, derived = derive_defaults(cfg, models, domain=domain)
+        derived.set("lmi.domain", domain, domain_rule)
         budget.check_design(cfg, values, models)
         dt = values["controller.dt"]
-        domain, domain_rule = choose_domain(values, models, derived)
-        derived.set("lmi.domain", domain, domain_rule)
-        with prog.stage(f"LMI synthesis ({domain}) and observer"):
-            poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog)
+        loop_limits, loop_rules = loop_requirements(values)
+        with prog.stage(f"LMI synthesis ({domain}), observer and the deployed loop"):
+            tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits)
+        poly, res, obs, section = tuned.poly, tuned.res, tuned.obs, tuned.section
+        cert, extra_cert, Ms = tuned.cert, tuned.extra, tuned.Ms
         labels = poly.labels
         vertices = _vertex_models_physical(poly, values, domain)
-        section = _deployed_section(poly, res, obs, values, domain)
-        cert = extra_cert = None
-        Ms, rob_rows, curves, zpoles = [], [], [], []
-        with prog.stage("deployed-loop certificate and robustness"):
+        rob_rows, curves, zpoles = [], [], []
+        with prog.stage("robustness of the deployed loop"):
             if section is not None:
-                cert, extra_cert, Ms = _loop_certificate(section, vertices, values, domain, labels)
                 rob_rows, curves, zpoles = _robustness(
                     section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values)
+                for row, g in zip(rob_rows, tuned.noise_gains, strict=True):
+                    row["noise_to_control_gain"] = g
         status, stages = _lmi_status(res, obs, cert, extra_cert)
         with prog.stage("robust feedback linearization design"):
             rfl, choice, L_rule = _rfl_design(models, values)

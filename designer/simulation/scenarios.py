@@ -215,7 +215,8 @@ def run_validation_suite(plants: PlantSet, controllers, scenarios, *, seed: int 
                                   "u_min": _decimated(ui.min(axis=0)), "u_max": _decimated(ui.max(axis=0))})
         loop = list((loop_rows or {}).get(name, []))
         ng = [r for r in rows_c if r.get("noise_gain") is not None and np.isfinite(r["noise_gain"])]
-        if ng and (loop_limits or {}).get("noise_to_control_gain") not in (None, "none"):
+        measured = any("noise_to_control_gain" in r for r in loop)  # exact (linear loop) beats sampled
+        if ng and not measured and (loop_limits or {}).get("noise_to_control_gain") not in (None, "none"):
             by_plant = {}
             for r in ng:
                 by_plant[r["plant"]] = max(by_plant.get(r["plant"], 0.0), r["noise_gain"])
