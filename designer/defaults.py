@@ -320,8 +320,9 @@ def derive_defaults(cfg: DesignConfig, models, *, domain: str = "discrete") -> t
         put("lmi.observer.disk_radius", r_obs, "2 x the controller's disk radius (at most 0.8 pi/dt)")
     put("lmi.integrator_weight", 1.0, "1 (normalized units: the integral of y / output_scale)")
     put("rfl.poles", [-target, -1.25 * target, -1.5 * target], "-(target closed-loop speed) x [1, 1.25, 1.5]")
-    put("rfl.band", [omega_ol / 10.0, min(10.0 * target, 0.5 * math.pi / dt)],
-        "[open-loop speed / 10, min(10 x target speed, 0.5 pi/dt)]")
+    put("rfl.band", [target / 5.0, min(5.0 * target, 0.5 * math.pi / dt)],
+        "[target speed / 5, min(5 x target speed, 0.5 pi/dt)]: the chain y^(r) = b0 u must hold where the "
+        "loop acts")
     return v, d
 
 
