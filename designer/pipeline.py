@@ -554,8 +554,11 @@ def _centre_sampled(poly, dt):
     return SampledModel(A[:n, :n], Gamma, C[:, :n], J, dt, label="centre")
 
 
-_LOOP = ("the sampled output-feedback LMI loop as the runtime runs it (observer, error integrator and "
-         "input memory, saturation-free) at dt = {dt:g} s")
+_LOOP = ("the sampled output-feedback LMI loop as the runtime runs it ({parts}, saturation-free) at "
+         "dt = {dt:g} s")
+#: Grid points the continuous polytope's certificate may use (the bound between points needs
+#: finer grids as the loop's slowest pole approaches the unit circle).
+GRID_MAX_POINTS = 4000
 
 
 def _loop_certificate(section, vertices, values, domain, labels):
@@ -571,7 +574,9 @@ def _loop_certificate(section, vertices, values, domain, labels):
     from .control.deploy import closed_loop_matrix, controller_state_space
 
     dt = values["controller.dt"]
-    loop = _LOOP.format(dt=dt)
+    parts = "observer, error integrator and input memory" if section.get("integrator") else \
+        "observer and input memory"
+    loop = _LOOP.format(dt=dt, parts=parts)
     triples = _sampled_triples(vertices, dt, domain)
     Ms = [closed_loop_matrix(t, section, dt) for t in triples]
     hull = ("plant in the convex hull of the " + str(len(labels)) + " sampled vertex models ("
@@ -583,7 +588,7 @@ def _loop_certificate(section, vertices, values, domain, labels):
         A, B, C, D = (np.array([v[i] for v in vertices]) for i in range(4))
         fam = sampled_feedthrough_family(A, B, C, D, (Ac, By, Cc, Dy), dt)
         extra = certify_grid(fam.M_of, fam.n_vertices, lipschitz=fam.lipschitz, curvature=fam.curvature,
-                             loop=loop, plant_set="the ZOH-sampled image of every plant of the continuous "
+                             loop=loop, max_points=GRID_MAX_POINTS, max_rounds=2, plant_set="the ZOH-sampled image of every plant of the continuous "
                                                   "polytope of the " + str(len(labels)) + " identified models")
     return cert, extra, Ms
 
