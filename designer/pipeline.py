@@ -318,10 +318,12 @@ def _lmi_design(models, values, domain, derived, prog):
 #: Effort weights tried, in normalized units, when ``polytope.rho`` is derived: Bryson's rule
 #: (weight 1 on a full half-range command against an output-scale state) first, then heavier.
 RHO_STEPS = (1.0, 3.0, 10.0, 30.0, 100.0)
-#: (effort weight, observer-speed factor) pairs tried in order when both are derived: heavier
-#: effort first; then slower observers (sensor noise reaches the command through the observer).
-TUNING_STEPS = ((1.0, 1.0), (3.0, 1.0), (10.0, 1.0), (3.0, 0.5), (10.0, 0.5), (30.0, 0.5),
-                (10.0, 0.25), (30.0, 0.25), (100.0, 0.25))
+#: (effort weight, observer-speed factor, controller-speed factor) tried in order when derived:
+#: heavier effort first, then slower observers (sensor noise reaches the command through the
+#: observer), then a slower closed loop (the region's decay rate).
+TUNING_STEPS = ((1.0, 1.0, 1.0), (3.0, 1.0, 1.0), (10.0, 1.0, 1.0), (10.0, 0.5, 1.0), (10.0, 1.0, 0.5),
+                (10.0, 0.5, 0.5), (30.0, 0.5, 0.5), (10.0, 1.0, 0.25), (30.0, 0.5, 0.25),
+                (100.0, 0.25, 0.25))
 
 
 @dataclass
@@ -388,55 +390,62 @@ def _attempt(rho, models, values, domain, derived, prog) -> _Tuned:
 
 
 def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits) -> _Tuned:
-    """LMI design, observer and deployed-loop certificate, tuned when the config leaves it open.
+    """LMI design, observer and deployed-loop certificate, tuned where the config leaves it open.
 
-    With a derived effort weight (and observer region) the pairs of :data:`TUNING_STEPS` are
-    tried in order until the deployed loop is proved on the polytope and meets the loop
-    requirements (noise-to-control gain, disk margin) on every vertex; the first such design is
-    kept, else the proved design closest to its limits, else the last one.
+    The steps of :data:`TUNING_STEPS` (restricted to the derived knobs: ``polytope.rho``,
+    ``lmi.observer.alpha``, ``lmi.region.alpha``) are tried in order until the deployed loop is
+    proved on the polytope and meets the loop requirements (noise-to-control gain, disk margin)
+    on every vertex; the first such design is kept, else the proved design closest to its
+    limits, else the last one.
     """
-    rho_given = cfg.given("polytope.rho")
-    obs_given = cfg.given("lmi.observer.alpha")
-    alpha0 = values["lmi.observer.alpha"]
-    steps = [(r, f) for r, f in TUNING_STEPS if (not obs_given or f == 1.0)]
-    if rho_given:
-        steps = [(values["polytope.rho"], f) for f in dict.fromkeys(f for _, f in steps)]
-    steps = list(dict.fromkeys(steps))
+    free = {"rho": not cfg.given("polytope.rho"), "obs": not cfg.given("lmi.observer.alpha"),
+            "speed": not cfg.given("lmi.region.alpha")}
+    start = {"rho": values["polytope.rho"], "obs": values["lmi.observer.alpha"],
+             "speed": values["lmi.region.alpha"]}
+    steps = []
+    for rho, fo, fs in TUNING_STEPS:
+        step = (rho if free["rho"] else start["rho"], fo if free["obs"] else 1.0, fs if free["speed"] else 1.0)
+        if step not in steps:
+            steps.append(step)
     tuning = len(steps) > 1
     tries: list[tuple[tuple, _Tuned]] = []
-    for rho, f in steps:
-        if not obs_given and alpha0 not in (None, NONE):
-            values["lmi.observer.alpha"] = alpha0 * f
+
+    def setup(rho, fo, fs):
+        values["polytope.rho"] = rho
+        for key, name, f in (("lmi.observer.alpha", "obs", fo), ("lmi.region.alpha", "speed", fs)):
+            if free[name] and start[name] not in (None, NONE):
+                values[key] = start[name] * f
+
+    for rho, fo, fs in steps:
+        setup(rho, fo, fs)
         t = _attempt(rho, models, values, domain, derived, prog)
-        tries.append(((rho, f), t))
+        tries.append(((rho, fo, fs), t))
         if tuning:
             a = t.summary()
-            prog.note(f"polytope.rho = {rho:g}, observer speed x{f:g}: synthesis {a['status']}, deployed loop "
+            prog.note(f"rho {rho:g}, observer x{fo:g}, loop speed x{fs:g}: synthesis {a['status']}, deployed loop "
                       f"{'proved' if a['proved'] else 'not proved'}"
                       + (f", noise-to-control gain {a['max_noise_to_control_gain']:.3g} (limit "
                          f"{_fmt_lim(loop_limits.get('noise_to_control_gain'))}), disk margin "
                          f"{a['min_disk_margin']:.3g} (limit {_fmt_lim(loop_limits.get('min_disk_margin'))})"
                          if t.section is not None else ""))
-        if t.section is None or t.meets(loop_limits):
+        if t.meets(loop_limits):
             break
-    (rho, f), best = next((x for x in tries if x[1].meets(loop_limits)), None) or max(
+    chosen, best = next((x for x in tries if x[1].meets(loop_limits)), None) or max(
         (x for x in tries if x[1].proved), key=lambda x: _closeness(x[1], loop_limits), default=tries[-1])
-    values["polytope.rho"] = rho
-    if not obs_given and alpha0 not in (None, NONE):
-        values["lmi.observer.alpha"] = alpha0 * f
+    setup(*chosen)
     if tuning:
-        tried = "; ".join(f"(rho {r:g}, observer x{g:g}): " + ("meets" if t.meets(loop_limits) else "proved"
-                                                              if t.proved else t.res.status) for (r, g), t in tries)
-        rule = ("tuned: the first (effort weight, observer-speed factor) of the sequence "
-                + ", ".join(f"({r:g}, {g:g})" for r, g in steps)
-                + " (normalized units; Bryson's rule first, then heavier effort penalties and slower observers) "
-                  "for which the deployed loop is proved stable on the polytope and meets the noise-to-control "
-                  f"and disk-margin requirements on every vertex; tried {tried}")
-        if not rho_given:
-            derived.set("polytope.rho", rho, rule)
-        if not obs_given and f != 1.0:
-            derived.set("lmi.observer.alpha", values["lmi.observer.alpha"],
-                        derived.rules.get("lmi.observer.alpha", "") + f"; x{f:g} by the tuning ({rule})")
+        tried = "; ".join(f"({r:g}, {a:g}, {b:g}): " + ("meets" if t.meets(loop_limits) else "proved" if t.proved
+                                                        else t.res.status) for (r, a, b), t in tries)
+        rule = ("tuned: the first (effort weight, observer-speed factor, loop-speed factor) of "
+                + ", ".join(f"({r:g}, {a:g}, {b:g})" for r, a, b in steps)
+                + " (normalized units; Bryson's rule first, then heavier effort penalties, slower observers and "
+                  "slower loops) for which the deployed loop is proved stable on the polytope and meets the "
+                  "noise-to-control and disk-margin requirements on every vertex; tried " + tried)
+        if free["rho"]:
+            derived.set("polytope.rho", chosen[0], rule)
+        for key, name, f in (("lmi.observer.alpha", "obs", chosen[1]), ("lmi.region.alpha", "speed", chosen[2])):
+            if free[name] and f != 1.0 and start[name] not in (None, NONE):
+                derived.set(key, values[key], derived.rules.get(key, "") + f"; x{f:g} by the tuning ({rule})")
     return best
 
 
