@@ -13,7 +13,7 @@ from designer.artifacts import read_artifact
 from designer.cli import main
 from designer.runtime import Controller
 from designer.simulation.closed_loop import simulate_lti_batch
-from identification.errors import ConfigError
+from identification.errors import ConfigError, DesignerWarning
 from tests.conftest import PLATFORM_DATA, REPO
 
 REPLAY_TOL = 1e-12
@@ -32,32 +32,47 @@ def test_exit_zero_and_every_artifact_valid(design_dir):
     assert code == 0
     for kind in ("models", "synthesis", "gains", "validation"):
         doc = read_artifact(out / f"{kind}.json", kind)  # validates against the shipped schema
-        assert doc["schema_version"] == (2 if kind == "gains" else 1)
+        assert doc["schema_version"] == 2
     assert sorted(p.name for p in out.iterdir()) == sorted(  # + the run marker (designer.rundir)
         ["models.json", "synthesis.json", "gains.json", "validation.json", "report.html",
          ".designer-run.json"]
     )
 
 
-def test_lmi_certified_and_gains_key_paths(design_dir):
+def test_lmi_certified_on_the_polytope_and_gains_key_paths(design_dir):
     out, _ = design_dir
     g = json.loads((out / "gains.json").read_text())
-    assert g["lmi"]["status"] == "certified"
-    assert np.array(g["lmi"]["design"]["K"]).shape == (1, 3)
-    assert np.array(g["lmi"]["design"]["L"]).shape == (3, 1)
+    assert g["lmi"]["status"] == "certified" and g["lmi"]["domain"] == "discrete"
+    assert g["lmi"]["stages"] == {"synthesis": "certified", "observer": "certified", "deployed_loop": "proved"}
+    cert = g["certificate"]["lmi"]
+    assert cert["proved"] and "convex hull of the 3 sampled vertex models" in cert["statement"]
+    assert g["lmi"]["controller"]["integrator"] is not None  # offset-free (issue 8.4)
+    assert g["units"] == {"input": "V", "output": "deg", "time": "s"}
+    assert g["verdict"]["lmi"]["pass"] is True
     assert g["rfl"]["relative_degree"] in (1, 2, 3) and g["rfl"]["b0"] != 0
     assert len(g["rfl"]["k"]) == g["rfl"]["relative_degree"]
-    assert "controllable canonical" in g["plant_basis"]["description"]
     recs = {Path(r["path"]).name: r["sha256"] for r in g["provenance"]["recordings"]}
     import hashlib
 
     for name, sha in recs.items():
         assert hashlib.sha256((EXAMPLE / name).read_bytes()).hexdigest() == sha
-    syn = json.loads((out / "synthesis.json").read_text())
-    assert syn["status"] == "certified" and syn["observer"]["status"] == "certified"
+    ctrl = Controller.from_json(out / "gains.json", kind="lmi")  # certified and passing: loads as is
+    assert ctrl.u_min == -10.0 and ctrl.u_max == 10.0
 
 
-def test_validation_covers_vertices_interior_points_and_three_controllers(design_dir):
+def test_every_derived_value_has_its_rule(design_dir):
+    out, _ = design_dir
+    v = json.loads((out / "validation.json").read_text())
+    d = v["derived"]
+    for key in ("lmi.region.alpha", "lmi.region.min_damping", "lmi.observer.alpha", "polytope.rho",
+                "polytope.input_scale", "operating_point.u0", "rfl.poles", "rfl.lipschitz", "lmi.domain"):
+        assert key in d and d[key]["rule"], key
+    # set in the config, so not derived: the thesis's experiment and the platform's limits
+    assert "controller.dt" not in d and "controller.u_max" not in d
+    assert v["requirements"]["rules"]["scenarios"]["step_disturbance"]["settling_time_s"] == "set in the config"
+
+
+def test_validation_covers_every_plant_and_names_failures(design_dir):
     out, _ = design_dir
     v = json.loads((out / "validation.json").read_text())
     kinds = [p["kind"] for p in v["plants"]]
@@ -65,14 +80,35 @@ def test_validation_covers_vertices_interior_points_and_three_controllers(design
     assert {c["name"] for c in v["controllers"]} == {"lmi", "rfl", "rfl_thesis"}
     assert {s["name"] for s in v["scenarios"]} == {"step_disturbance", "sine_disturbance"}
     sine = next(s for s in v["scenarios"] if s["kind"] == "sine")
-    assert sine["amplitude_deg"] == 5.0 and sine["frequency_hz"] == 0.055  # thesis section 5.7.3
+    assert sine["amplitude"] == 5.0 and sine["frequency_hz"] == 0.055  # thesis section 5.7.3
     assert len(v["metrics"]) == 3 * 2 * len(v["plants"])
-    # the design's own RFL holds every plant; the thesis's r = 3 chain is reported whatever it does
-    rfl = [s for s in v["summary"] if s["controller"] == "rfl"]
-    assert all(s["diverged_count"] == 0 for s in rfl)
-    sine_rfl = next(s for s in rfl if s["scenario"] == "sine_disturbance")
-    assert sine_rfl["error_amplitude"]["median"] < 0.1 * 5.0
+    assert v["verdict"]["lmi"]["pass"]
+    # issue 9: the thesis's r = 3 design fails with named requirements
+    th = v["verdict"]["rfl_thesis"]
+    assert not th["pass"] and th["failed"]
+    named = {f["requirement"] for f in th["failed"]}
+    assert named & {"bounded response", "no sustained oscillation", "settling_time_s", "saturated_fraction"}
+    for f in th["failed"][:20]:
+        assert {"requirement", "scenario", "plant", "value", "limit"} <= set(f)
+    rob = v["robustness"]["lmi"]
+    assert [r["plant"] for r in rob] == ["no_payload", "symmetric", "asymmetric"]
+    assert all(r["disk_margin"] >= 0.25 for r in rob)  # the derived requirement, met on every vertex
     assert any(a["check"] == "minimum phase" for a in v["assumptions"])
+
+
+def test_the_thesis_lmi_design_is_reported_as_it_is(tmp_path, capsys):
+    # thesis.toml: the thesis's region, continuous path, no integrator. Its noise amplification
+    # and margins fail the derived loop requirements; the run says so and exits 1.
+    code = main(["design", str(EXAMPLE / "thesis.toml"), "--out", str(tmp_path / "t"), "--quiet", "--no-report"])
+    err = capsys.readouterr().err
+    assert code == 1
+    fail = [ln for ln in err.splitlines() if "design failed" in ln]
+    assert len(fail) == 1
+    g = json.loads((tmp_path / "t" / "gains.json").read_text())
+    assert g["lmi"]["bounds"]["hinf"] == pytest.approx(0.04107, rel=2e-3)  # previous releases: 0.04106
+    assert not (g["lmi"]["status"] == "certified" and g["verdict"]["lmi"]["pass"])
+    with pytest.raises(ConfigError):
+        Controller.from_json(tmp_path / "t" / "gains.json", kind="lmi")
 
 
 def test_report_self_contained(design_dir):
@@ -81,15 +117,8 @@ def test_report_self_contained(design_dir):
     assert (out / "report.html").stat().st_size < 5 * 2**20
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)  # no network resource
     assert "<script src" not in html and "<link" not in html
-    for section in (
-        "Recordings",
-        "Identification",
-        "Models",
-        "Polytope",
-        "Robust",
-        "Validation",
-        "Provenance",
-    ):
+    for section in ("Recordings", "Identification", "Models", "Polytope", "Robust", "Validation",
+                    "Provenance", "Derived"):
         assert section in html
 
 
@@ -99,8 +128,8 @@ def test_runtime_replay_of_the_deployed_file(design_dir):
     out, _ = design_dir
     g = json.loads((out / "gains.json").read_text())
     v = json.loads((out / "validation.json").read_text())
-    model = g["lmi"]["design"]["observer_model"]  # any plant will do; take the polytope centre
-    A, B, C, D = (np.array(model[k]) for k in "ABCD")
+    m = json.loads((out / "models.json").read_text())["models"][1]["control_model"]["continuous"]
+    A, B, C, D = (np.array(m[k]) for k in "ABCD")  # any plant will do: the symmetric payload's model
     t = np.arange(0, 5.0, g["dt"])
     d = np.where(t > 0.5, 2.0, 0.0)
     for kind in ("lmi", "rfl"):
@@ -113,7 +142,11 @@ def test_runtime_replay_of_the_deployed_file(design_dir):
             noise_std=0.01,
             seed=3,
         )
-        ctrl = Controller.from_json(out / "gains.json", kind=kind)
+        if kind == "lmi":
+            ctrl = Controller.from_json(out / "gains.json", kind=kind)
+        else:  # the RFL fails its verdict on this example: loading it takes the flag, and warns
+            with pytest.warns(DesignerWarning, match="verdict"):
+                ctrl = Controller.from_json(out / "gains.json", kind=kind, allow_unverified=True)
         u = np.array([ctrl.step(y) for y in resp.y_meas[0]])
         assert_allclose(u, resp.u[0], rtol=0, atol=REPLAY_TOL)
     assert v["dt"] == g["dt"]
@@ -148,14 +181,31 @@ interior_points = 5
 """
 
 
-def test_infeasible_region_exit_1_one_line_with_suggestion(tmp_path, capsys):
+def test_empty_region_exit_2_names_the_key(tmp_path, capsys):
+    # Re s < -500 and |s| < 200 holds for no s: bad input, not an infeasible design
     cfg = _write_config(tmp_path, BASE + "[lmi.region]\nalpha = 500.0\ndisk_radius = 200.0\n")
+    code = main(["design", str(cfg), "--out", str(tmp_path / "out"), "--quiet", "--no-report"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "lmi.region" in err[0], err
+
+
+def test_infeasible_region_exit_1_one_line_with_a_verified_suggestion(tmp_path, capsys):
+    cfg = _write_config(tmp_path, BASE + "[lmi]\ndomain = \"continuous\"\n[lmi.region]\nalpha = 60.0\n"
+                        "disk_radius = 200.0\nmin_damping = 0.9\n")
     out = tmp_path / "out"
     code = main(["design", str(cfg), "--out", str(out), "--quiet", "--no-report"])
     err = capsys.readouterr().err
     assert code == 1
     fail = [ln for ln in err.splitlines() if "design failed" in ln]
     assert len(fail) == 1 and "infeasible" in fail[0]
+    m = re.search(r"set lmi\.region\.alpha = ([0-9.]+)", fail[0])  # names the config key, and is feasible:
+    assert m, fail[0]
+    cfg2 = _write_config(tmp_path, BASE + f"[lmi]\ndomain = \"continuous\"\n[lmi.region]\nalpha = {m.group(1)}\n"
+                         "disk_radius = 200.0\nmin_damping = 0.9\n")
+    main(["design", str(cfg2), "--out", str(tmp_path / "out2"), "--quiet", "--no-report"])
+    capsys.readouterr()
+    g2 = json.loads((tmp_path / "out2" / "gains.json").read_text())
+    assert g2["lmi"]["stages"]["synthesis"] == "certified"
     g = json.loads((out / "gains.json").read_text())
     assert g["lmi"]["status"] == "infeasible"  # written, and honestly marked
     with pytest.raises(ConfigError, match=r"lmi\.status"):  # and the runtime refuses it
@@ -167,7 +217,7 @@ def test_infeasible_region_exit_1_one_line_with_suggestion(tmp_path, capsys):
     [
         (BASE + "[lmi.region]\nalpha = 'ten'\n", "key 'lmi.region.alpha': expected a number"),
         (BASE + "[lmi.regoin]\nalpha = 1.0\n", "unknown section 'lmi.regoin'"),
-        (BASE + "[controller]\ndt = -0.01\n", "key 'controller.dt': expected a number >0"),
+        (BASE + "[controller]\ndt = -0.01\n", "key 'controller.dt': expected a number > 0"),
         (BASE + "[rfl]\nlipshitz = 3.0\n", "unknown key 'rfl.lipshitz'"),
         ("[[recordings]]\npath = 'missing.csv'\n", "missing.csv"),
         ("name = 'x'\n", "key 'recordings'"),
