@@ -36,7 +36,11 @@ from .certify import lmi_certificate
 from .objective import Objective
 from .regions import Region
 
-__all__ = ["SynthesisProblem", "problem_pieces"]
+__all__ = ["SynthesisProblem", "problem_pieces", "REGION_SHRINK"]
+
+#: The LMIs impose each region piece shrunk by this relative amount (``Piece.shrunk``) and the
+#: certificate proves the piece itself: a solver tolerance cannot move the proved region out.
+REGION_SHRINK = 1e-6
 
 
 def _sym(M):
@@ -289,7 +293,8 @@ class SynthesisProblem:
         of ``μ`` (numerical scaling only)."""
         P = self.params
         for idx, p in enumerate(self.pieces_for(region)):
-            for j, c in enumerate(p.coeffs()):
+            # the LMIs impose the piece shrunk by REGION_SHRINK; the certificate proves the piece
+            for j, c in enumerate(p.shrunk(REGION_SHRINK, self.dyn_scale).coeffs()):
                 P[f"r{idx}_{j}"].value = float(c)
         if objective is not None:
             if self.gain in (None, "bound"):

@@ -174,6 +174,13 @@ class Piece:
         """Copy with the number ``attr`` replaced."""
         return replace(self, **{attr: float(value)})
 
+    def shrunk(self, eta: float, scale: float = 1.0) -> Piece:
+        """A piece strictly inside this one by a relative amount ``eta`` (``scale``: the rate
+        scale of the plant, rad/s, for pieces with absolute rates). The LMIs impose the shrunk
+        piece and the certificate proves the original one, so solver tolerances cannot push
+        the proved region outside the specification."""
+        return self
+
     def value(self, attr: str) -> float:
         return float(getattr(self, attr))
 
@@ -259,6 +266,9 @@ class HalfPlane(SPiece):
     def implies_stability(self):
         return self.alpha >= 0
 
+    def shrunk(self, eta, scale=1.0):
+        return HalfPlane(self.alpha + eta * max(abs(self.alpha), scale))
+
     @classmethod
     def from_values(cls, get):
         a = get("alpha")
@@ -309,6 +319,9 @@ class Disk(SPiece):
 
     def implies_stability(self):
         return self.center + self.radius <= 0
+
+    def shrunk(self, eta, scale=1.0):
+        return replace(self, radius=self.radius * (1.0 - eta))
 
     @classmethod
     def from_values(cls, get):
@@ -366,6 +379,9 @@ class Sector(SPiece):
     def implies_stability(self):
         return True
 
+    def shrunk(self, eta, scale=1.0):
+        return Sector(self.min_damping + eta * (1.0 - self.min_damping))
+
     @classmethod
     def from_values(cls, get):
         z = get("min_damping", lo=0.0, hi=1.0)
@@ -415,6 +431,10 @@ class VerticalStrip(SPiece):
 
     def implies_stability(self):
         return self.hi <= 0
+
+    def shrunk(self, eta, scale=1.0):
+        w = eta * max(abs(self.lo), abs(self.hi), scale)
+        return VerticalStrip(self.lo + w, self.hi - w)
 
     def relaxed(self, attr, value):
         value = float(value)
@@ -471,6 +491,9 @@ class ZDisk(Piece):
     def implies_stability(self):
         return abs(self.center) + self.radius <= 1.0
 
+    def shrunk(self, eta, scale=1.0):
+        return replace(self, radius=self.radius * (1.0 - eta))
+
 
 @dataclass(frozen=True)
 class ZEllipse(Piece):
@@ -521,6 +544,9 @@ class ZEllipse(Piece):
 
     def implies_stability(self):
         return abs(self.center) + self.a <= 1.0 and self.b <= 1.0
+
+    def shrunk(self, eta, scale=1.0):
+        return replace(self, a=self.a * (1.0 - eta), b=self.b * (1.0 - eta))
 
 
 def _ellipse_signed_distance(p: np.ndarray, a: float, b: float) -> np.ndarray:

@@ -326,7 +326,11 @@ def solve_gain(
         if progress is not None:
             cert = ""
             if "cc" in att:
-                cert = ", LMI certificate " + ("holds" if att["cc"]["ok"] else "fails")
+                cc = att["cc"]
+                cert = ", LMI certificate " + ("holds" if cc["ok"] else
+                                               f"fails (X min eig {cc['x_min_eig']:.2g}, region max eig "
+                                               f"{cc['region_max_eig']:.2g}, Lyapunov max eig "
+                                               f"{cc['lyap_max_eig']:.2g})")
                 for k, nm in (("hinf", "H-inf"), ("h2", "H2")):
                     if att["cc"].get(k) is not None:
                         cert += f", {nm} bound {att['cc'][k]:.6g}"
@@ -350,23 +354,25 @@ def solve_gain(
     name0 = "scaled" if scaling["applied"] else "given"
     T1, name1, c1 = T0, name0, 1.0
     gain_mode = objective.gain_stage
-    if presolve and len(polytope) > 1 and not gain_mode:
-        # (an H∞-only optimum may leave X nearly singular: no good basis; the gain stage
-        # chooses its own)
-        # the centre vertex alone (a problem len(polytope) times smaller) gives the solve basis
-        # in which the polytope's X is close to the identity, and the disturbance scale
-        centre = Polytope((polytope.centre(),), basis=polytope.basis, dt=polytope.dt, layout=polytope.layout)
-        att_c = attempt(T0, solver, eps, name0, poly=centre, stage=f"{label} (centre vertex, for the solve basis)")
-        if "Xs" in att_c:
-            c1 = next_scale(att_c, 1.0)
-            T1, name1 = T0 @ _sqrt_psd(att_c["Xs"], c1 * c1), "centre-normalized"
-    elif presolve and len(polytope) == 1 and objective.uses_h2 and not gain_mode:
-        # (an H2 criterion has an attained optimum near the LQR's; an H∞-only optimum may be
-        # reached only as ‖K‖ → ∞, far from any Riccati guess)
+    if presolve and objective.uses_h2 and not gain_mode:
+        # an H2 criterion has an attained optimum near the LQR's (an H∞-only optimum may be
+        # reached only as ‖K‖ → ∞, far from any Riccati guess): the centre's LQR closed-loop
+        # Gramian gives a first basis and disturbance scale, for free
         guess = _riccati_guess(polytope.transformed(T0), objective)
         if guess is not None:
             c1 = 1.0 if guess[1] is None else 1.0 / guess[1]
             T1, name1 = T0 @ _sqrt_psd(guess[0], c1 * c1), "Riccati-normalized"
+    if presolve and len(polytope) > 1 and not gain_mode:
+        # the centre vertex alone (a problem len(polytope) times smaller) gives the solve basis
+        # in which the polytope's X is close to the identity, and the disturbance scale (not
+        # for H∞-only designs: their optimum may leave X nearly singular, the gain stage
+        # chooses its own basis)
+        centre = Polytope((polytope.centre(),), basis=polytope.basis, dt=polytope.dt, layout=polytope.layout)
+        att_c = attempt(T1, solver, eps, name1, c=c1, poly=centre,
+                        stage=f"{label} (centre vertex, for the solve basis)")
+        if "Xs" in att_c and _rank(att_c) >= 2:
+            cn = next_scale(att_c, c1)
+            T1, name1, c1 = T1 @ _sqrt_psd(att_c["Xs"], (cn / c1) ** 2), "centre-normalized", cn
     first = attempt(T1, solver, eps, name1, c=c1)
     if first["raw"]["error"] or first["status"] == "infeasible_inaccurate":
         # no answer or no proof: try another basis with the same solver, then the fallback solver
