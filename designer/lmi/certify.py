@@ -306,7 +306,8 @@ def lmi_certificate(polytope, X, K, pieces, *, hinf: bool, h2: bool, form: str =
             continue
         nw = v.B1.shape[1]
         if discrete:
-            W = np.block([[Xs, AX, v.B1], [AX.T, Xs, np.zeros((n, nw))], [v.B1.T, np.zeros((nw, n)), np.eye(nw)]])
+            W = np.block([[Xs, AX, v.B1], [AX.T, Xs, np.zeros((n, nw))],
+                          [v.B1.T, np.zeros((nw, n)), np.eye(nw)]])
             W = _sym(W)
             lyap = -float(np.min(np.linalg.eigvalsh(W)))
         else:

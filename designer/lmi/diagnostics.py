@@ -187,7 +187,8 @@ def diagnose_infeasibility(
     for v in poly.vertices:
         vp = Polytope((v,), basis=poly.basis, dt=poly.dt, layout=poly.layout)
         ok = feasible(vp, region, obj)
-        families.append({"family": f"vertex:{v.label}", "constraint": f"vertex '{v.label}' alone, whole region"
+        families.append({"family": f"vertex:{v.label}",
+                         "constraint": f"vertex '{v.label}' alone, whole region"
                          + (" and hard bounds" if has_bounds else ""), "feasible_alone": ok})
     region_ok = feasible(poly, region)
     families.append({"family": "region:all", "constraint": region.describe() + " on all vertices",
@@ -223,7 +224,8 @@ def diagnose_infeasibility(
                     res = _relax_piece(feasible, poly, Region((p,)), obj, p, rel)
                 if res is None:
                     continue
-                tag = f"{'largest' if rel.direction < 0 else 'smallest'}_feasible_{name}" + ("_alone" if alone else "")
+                tag = (f"{'largest' if rel.direction < 0 else 'smallest'}_feasible_{name}"
+                       + ("_alone" if alone else ""))
                 good, sug = res
                 found[tag] = good
                 key = f"{key_prefix}.{rel.key}"
@@ -247,9 +249,10 @@ def diagnose_infeasibility(
                         f"boundary about {good:.5g}): re-solved with the other region pieces"
                         f"{' and bounds' if has_bounds else ''} kept, feasible")
         if not suggestions:
+            alone_bad = [f for f in infeasible if f.startswith("region:") and f != "region:all"]
             suggestions.append(
                 "no single region number can be relaxed to feasibility; the pieces infeasible on "
-                f"their own are {[f for f in infeasible if f.startswith('region:') and f != 'region:all'] or 'none (only their intersection)'}")
+                f"their own are {alone_bad or 'none (only their intersection)'}")
     else:
         # the region is feasible: the hard bounds are too tight
         for which in ("hinf", "h2"):

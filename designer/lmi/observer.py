@@ -96,7 +96,8 @@ def synthesize_observer(
         labels = [f"vertex {i}" for i in range(len(pairs))]
         dt = 0.0 if dt is None else float(dt)
     dual = dual_polytope(pairs, labels, dt)
-    objective = Objective(hinf_weight=0.0, h2_weight=0.0, gain_bound=gain_bound, minimize_gain=bool(minimize_gain))
+    objective = Objective(hinf_weight=0.0, h2_weight=0.0, gain_bound=gain_bound,
+                          minimize_gain=bool(minimize_gain))
     sol = solve_gain(dual, region, objective, solver=solver, fallback=fallback, margin=margin, scale=scale,
                      progress=progress, label="LMI observer")
     common = dict(region=region, dt=dt, stages=tuple(sol.stages), labels=tuple(labels),
@@ -111,7 +112,8 @@ def synthesize_observer(
             base = dual.transformed(np.diag(sol.scaling["state_scaling"]))
             diag = diagnose_infeasibility(base, region, objective, solver=sol.solver_name, margin=sol.margin,
                                           key_prefix=key_prefix, progress=progress)
-        return ObserverResult(status=status, certification=None, solver=sol.solver, diagnostics=diag, **common)
+        return ObserverResult(status=status, certification=None, solver=sol.solver, diagnostics=diag,
+                              **common)
     t0 = time.perf_counter()
     Kd = sol.K
     L = -Kd.T
@@ -144,5 +146,6 @@ def synthesize_observer(
     gain = dict(sol.gain) if sol.gain else {"minimized": False}
     gain["norm"] = float(np.linalg.norm(L, 2))
     return ObserverResult(status=status, certification=cert, solver=sol.solver,
-                          diagnostics={} if ok else {"failed_checks": cert.failed()}, gain=gain, L=L, poles=poles,
+                          diagnostics={} if ok else {"failed_checks": cert.failed()}, gain=gain, L=L,
+                          poles=poles,
                           **common)

@@ -263,7 +263,8 @@ def conditioning_transform(A, B, C, *, dt: float = 0.0) -> tuple[np.ndarray, dic
         info.update(method="balanced", hankel_singular_values=s.tolist(), cond_T=cond)
     except (np.linalg.LinAlgError, ValueError) as exc:
         T = np.diag(d)
-        info.update(method="diagonal", reason=f"balancing not applied: {exc}", cond_T=float(d.max() / d.min()))
+        info.update(method="diagonal", reason=f"balancing not applied: {exc}",
+                    cond_T=float(d.max() / d.min()))
     return T, info
 
 

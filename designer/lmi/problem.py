@@ -182,7 +182,8 @@ class SynthesisProblem:
             C2s = [v.C2 for v in polytope.vertices]
             D22s = [v.D22 for v in polytope.vertices]
             lin_rows = [r for r in range(C2s[0].shape[0])
-                        if all(not np.any(D[r]) for D in D22s) and all(np.array_equal(C[r], C2s[0][r]) for C in C2s)]
+                        if all(not np.any(D[r]) for D in D22s)
+                        and all(np.array_equal(C[r], C2s[0][r]) for C in C2s)]
             rest = [r for r in range(C2s[0].shape[0]) if r not in lin_rows]
             Cr = C2s[0][lin_rows]
             self.h2_expr = cp.trace(Cr @ X @ Cr.T) if lin_rows else 0
@@ -406,4 +407,5 @@ def hinf_optimum_eliminated(polytope, *, form: str = "squared", solver: str = "C
     if out["solution"] and g.value is not None:
         gv = float(g.value)
         val = float(np.sqrt(max(gv, 0.0))) if form == "squared" else gv
-    return {"status": out["status"], "hinf": val, "wall_time_s": out["wall_time_s"], "warnings": out["warnings"]}
+    return {"status": out["status"], "hinf": val, "wall_time_s": out["wall_time_s"],
+            "warnings": out["warnings"]}

@@ -407,7 +407,8 @@ class VerticalStrip(SPiece):
     size: ClassVar[int] = 2
     n_coeffs: ClassVar[int] = 2
     spec_keys: ClassVar[tuple] = ("vertical_strip",)
-    relaxations: ClassVar[tuple] = (Relaxation("lo", -1, "vertical_strip"), Relaxation("hi", +1, "vertical_strip"))
+    relaxations: ClassVar[tuple] = (Relaxation("lo", -1, "vertical_strip"),
+                                    Relaxation("hi", +1, "vertical_strip"))
 
     def coeffs(self):
         return (2.0 * self.lo, -2.0 * self.hi)
@@ -515,7 +516,8 @@ class ZEllipse(Piece):
     n_coeffs: ClassVar[int] = 3
 
     def coeffs(self):
-        return (-self.center / self.a, 0.5 * (1.0 / self.a + 1.0 / self.b), 0.5 * (1.0 / self.a - 1.0 / self.b))
+        ia, ib = 1.0 / self.a, 1.0 / self.b
+        return (-self.center * ia, 0.5 * (ia + ib), 0.5 * (ia - ib))
 
     @staticmethod
     def LM_from(w):
@@ -655,7 +657,9 @@ def fit_inner_ellipse(member, target, points=None, context=()) -> tuple[float, f
     context = tuple(context)
 
     def in_ctx(z):
-        return np.all([p.contains(z) for p in context], axis=0) if context else np.ones(np.shape(z), dtype=bool)
+        if not context:
+            return np.ones(np.shape(z), dtype=bool)
+        return np.all([p.contains(z) for p in context], axis=0)
 
     both = lambda z: member(z) & target(z)  # noqa: E731
     R = 1.0
@@ -749,7 +753,8 @@ def fit_inner_ellipse(member, target, points=None, context=()) -> tuple[float, f
     shrink = FIT_SHRINK
     rings = (1.0, 0.8, 0.6, 0.4, 0.2, 0.0)
     for _ in range(60):
-        if contained(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb_]), CHECK_SAMPLES, rings)[0]:
+        if contained(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb_]), CHECK_SAMPLES,
+                     rings)[0]:
             break
         shrink *= 0.98
     else:

@@ -106,7 +106,8 @@ class GainResult:
         return "continuous" if self.dt == 0 else "discrete"
 
     def _common_dict(self, vertices: list) -> dict:
-        cert = self.certification.to_dict() if self.certification is not None else dict(EMPTY_CERTIFICATION_DICT)
+        cert = (self.certification.to_dict() if self.certification is not None
+                else dict(EMPTY_CERTIFICATION_DICT))
         if self.dt > 0 and self.certification is not None:
             cert["random_points"]["poles_s"] = complex_pairs(z_to_s(self.certification.random_poles, self.dt))
         return {

@@ -387,7 +387,8 @@ def solve_gain(
         if fb and fb != solver and fb in cp.installed_solvers():
             eps_fb = default_margin(fb) if margin is None else eps
             first2 = attempt(T1, fb, eps_fb, name1, c=c1)
-            out.warnings.append(f"{label}: solver {solver} failed ({first['raw']['error']}); retried with {fb}, "
+            out.warnings.append(f"{label}: solver {solver} failed ({first['raw']['error']}); "
+                                f"retried with {fb}, "
                                 f"which returned {first2['status']!r}")
             first2["fallback_from"] = solver
             first = first2
@@ -521,7 +522,8 @@ def _better_level(att, best, objective: Objective) -> bool:
 
 def _certificate_slack(att) -> float:
     cc = att["cc"]
-    return min(cc["x_min_eig"], -cc["region_max_eig"], -cc["lyap_max_eig"] if math.isfinite(cc["lyap_max_eig"]) else np.inf)
+    lyap = -cc["lyap_max_eig"] if math.isfinite(cc["lyap_max_eig"]) else np.inf
+    return min(cc["x_min_eig"], -cc["region_max_eig"], lyap)
 
 
 def _accept(out: GainSolution, att):

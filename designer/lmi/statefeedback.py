@@ -91,8 +91,9 @@ def synthesize_polytope(
         raise ConfigError("objective.h2_weight: an H2 objective needs vertices with C2 (z2 output)")
     warns = list(warnings_list or [])
     lmi_region = region.lmi(polytope.dt)
-    sol = solve_gain(polytope, region, objective, solver=solver, fallback=fallback, margin=margin, scale=scale,
-                     progress=progress, label="LMI state feedback", solver_options=solver_options)
+    sol = solve_gain(polytope, region, objective, solver=solver, fallback=fallback, margin=margin,
+                     scale=scale, progress=progress, label="LMI state feedback",
+                     solver_options=solver_options)
     warns.extend(sol.warnings)
     if sol.K is None or not sol.cc["ok"]:
         # no certified solution: is the request itself (region and hard bounds) infeasible?
@@ -133,7 +134,8 @@ def synthesize_polytope(
     t0 = time.perf_counter()
     K, X, cc = sol.K, sol.X, sol.cc
     hinf_b, h2_b = cc["hinf"], cc["h2"]
-    for name, sv, cv in (("hinf", sol.solver.get("hinf_value"), hinf_b), ("h2", sol.solver.get("h2_value"), h2_b)):
+    for name, sv, cv in (("hinf", sol.solver.get("hinf_value"), hinf_b),
+                         ("h2", sol.solver.get("h2_value"), h2_b)):
         if sv is not None and cv is not None and cv > sv * (1 + 1e-3):
             warns.append(f"{name} bound proved by (X, K) is {cv:.6g}, above the solver's {sv:.6g} "
                          "(solver inaccuracy); the proved value is reported")
@@ -143,7 +145,8 @@ def synthesize_polytope(
     extra = []
     if objective.hinf_bound is not None and hinf_b is not None:
         extra.append(Check("hinf_hard_bound", bool(hinf_b < objective.hinf_bound),
-                           f"proved H-inf bound {hinf_b:.6g} vs required hinf_bound {objective.hinf_bound:g}"))
+                           f"proved H-inf bound {hinf_b:.6g} vs required hinf_bound "
+                           f"{objective.hinf_bound:g}"))
     if objective.h2_bound is not None and h2_b is not None:
         extra.append(Check("h2_hard_bound", bool(h2_b < objective.h2_bound),
                            f"proved H2 bound {h2_b:.6g} vs required h2_bound {objective.h2_bound:g}"))

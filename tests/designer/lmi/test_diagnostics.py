@@ -43,7 +43,8 @@ def _certified(poly, spec):
 
 
 def _suggested(diag, key):
-    rel = [r for r in diag["relaxations"] if r["key"] == key and r["verified"] and not r["other_pieces_removed"]]
+    rel = [r for r in diag["relaxations"]
+           if r["key"] == key and r["verified"] and not r["other_pieces_removed"]]
     assert rel, diag["suggestions"]
     return rel[0]
 
@@ -106,7 +107,8 @@ def test_hard_bound_suggestion_names_the_objective_key_and_holds():
     rel = _suggested(d, "lmi.objective.hinf_bound")
     assert rel["suggested"] >= g  # the optimum, rounded up
     assert any(s.startswith("set lmi.objective.hinf_bound = ") for s in d["suggestions"])
-    again = synthesize_polytope(poly, region=Region(), objective=Objective(0.0, 1.0, hinf_bound=rel["suggested"]))
+    again = synthesize_polytope(poly, region=Region(),
+                                objective=Objective(0.0, 1.0, hinf_bound=rel["suggested"]))
     assert again.status == "certified" and again.bounds["hinf"] < rel["suggested"]
 
 
@@ -114,7 +116,8 @@ def test_hard_bound_suggestion_names_the_objective_key_and_holds():
 def test_diagnostics_report_progress_for_every_solve():
     poly = plant_with_fixed_modes(np.array([[-3.0]]))
     lines = []
-    res = synthesize_polytope(poly, region=Region.from_spec({"alpha": 5.0}), objective=PURE, progress=lines.append)
+    res = synthesize_polytope(poly, region=Region.from_spec({"alpha": 5.0}), objective=PURE,
+                              progress=lines.append)
     assert res.status == "infeasible"
     feas = [ln for ln in lines if ln.startswith("diagnostics: feasibility")]
     assert len(feas) == res.diagnostics["solves"] > 5

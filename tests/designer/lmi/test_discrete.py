@@ -38,7 +38,8 @@ RICCATI_RTOL = 1e-4
 #: Accuracy of the Riccati references themselves (residual checks at 1e-6).
 REF_ACCURACY = 1e-6
 
-PLANTS = {"HE1": lambda: compleib("HE1"), "DIS1": lambda: compleib("DIS1"), "two-mass-spring": two_mass_spring}
+PLANTS = {"HE1": lambda: compleib("HE1"), "DIS1": lambda: compleib("DIS1"),
+          "two-mass-spring": two_mass_spring}
 CASES = [(name, dt) for name in PLANTS for dt in (0.05, 0.2)]
 
 
@@ -121,8 +122,8 @@ def random_discrete_polytope(rng, n, m, nv, dt, spread=1e-3):
             break
     verts = []
     for i in range(nv):
-        p = {"A": A0 + spread * rng.normal(size=(n, n)), "B1": B0.copy(), "B2": B0 + spread * rng.normal(size=(n, m))}
-        p["B1"] = p["B2"].copy()
+        B = B0 + spread * rng.normal(size=(n, m))
+        p = {"A": A0 + spread * rng.normal(size=(n, n)), "B1": B.copy(), "B2": B}
         d = zoh(p, dt)
         verts.append(Vertex(A=d["A"], B1=d["B1"], B2=d["B2"], C1=np.eye(n)[:1], D11=np.zeros((1, m)),
                             D12=np.zeros((1, m)), label=f"v{i}"))
@@ -195,7 +196,8 @@ def test_thesis_region_in_discrete_time_is_diagnosed_with_verified_relaxations()
     # at 100 Hz the inner z-plane image of the thesis region is a little smaller than the
     # region: infeasible for the sampled payload models; the suggested damping is re-solved
     poly = Polytope.from_sampled(_sampled_thesis(dead=(0.0, 0.0, 0.0)), rho=0.1)
-    res = synthesize_polytope(poly, region=thesis_region(), objective=Objective(1.0, 1.0), key_prefix="lmi.region")
+    res = synthesize_polytope(poly, region=thesis_region(), objective=Objective(1.0, 1.0),
+                              key_prefix="lmi.region")
     assert res.status == "infeasible"
     rel = {r["key"]: r for r in res.diagnostics["relaxations"] if not r.get("other_pieces_removed")}
     zeta = rel["lmi.region.min_damping"]["suggested"]

@@ -182,8 +182,8 @@ def test_z_region_is_inside_the_exact_s_specification(spec):
     for p in pieces:
         b = p.boundary(2000)
         b = b[np.isfinite(b)]
-        keep = np.all([q.margin(b) >= -1e-12 for q in pieces if q is not p], axis=0) if len(pieces) > 1 else True
-        b = b[keep]
+        if len(pieces) > 1:
+            b = b[np.all([q.margin(b) >= -1e-12 for q in pieces if q is not p], axis=0)]
         sb = np.log(b) / DT
         assert np.all(region.margin(sb) > -1e-6 * (1 + np.abs(sb)))
 

@@ -108,7 +108,8 @@ def test_parameter_resolve_matches_fresh_build_and_reuses_compilation(thesis_pol
     new_region = Region.from_spec({"alpha": 12.0, "disk_radius": 200.0, "min_damping": 0.707})
     raw = prob.solve(new_region, new_obj)
     assert prob.problem._cache.param_prog is cache_before  # no recompilation
-    fresh = SynthesisProblem.for_design(thesis_poly, new_region, new_obj, margin=1e-7).solve(new_region, new_obj)
+    fresh = SynthesisProblem.for_design(thesis_poly, new_region, new_obj, margin=1e-7)
+    fresh = fresh.solve(new_region, new_obj)
     assert raw["status"] == fresh["status"] == "optimal"
     # the criterion a·g + b·tr Q (γ alone is flat at this weighting: g ~ 2e-3 against tr Q ~ 60)
     np.testing.assert_allclose(raw["gam"] + 0.2 * raw["trQ"], fresh["gam"] + 0.2 * fresh["trQ"], rtol=1e-6)
@@ -123,10 +124,12 @@ def test_diagonal_scaling_only_when_it_improves_the_conditioning_figure():
     sc = res.scaling
     assert not sc["applied"] and sc["row_col_norm_ratio_if_scaled"] > sc["row_col_norm_ratio_before"]
     assert res.status == "certified" and res.solver["name"] == "CLARABEL"
-    np.testing.assert_allclose(res.bounds["h2"], tg1["reference"]["h2_optimal_state_feedback"], rtol=RICCATI_RTOL)
+    ref = tg1["reference"]["h2_optimal_state_feedback"]
+    np.testing.assert_allclose(res.bounds["h2"], ref, rtol=RICCATI_RTOL)
     # the thesis canonical file: the scaling lowers the figure and is applied
     res = synthesize(load_plant_spec(PLANTS / "thesis_polytope.json"))
-    assert res.scaling["applied"] and res.scaling["row_col_norm_ratio_after"] < res.scaling["row_col_norm_ratio_before"]
+    sc = res.scaling
+    assert sc["applied"] and sc["row_col_norm_ratio_after"] < sc["row_col_norm_ratio_before"]
     assert res.status == "certified"
 
 
