@@ -107,8 +107,11 @@ def _polytope(models, cfg: DesignConfig):
         raise ConfigError(
             f"identified models have different orders ({desc}); a polytope needs one common "
             "state dimension: fix identification.na/nb/nk in the config")
+    # basis="canonical": gains.json's plant_basis (PLANT_BASIS) describes the canonical state;
+    # the library default is now the balanced common basis (Polytope.basis_info describes it)
     return Polytope.from_models([m.continuous for m in models], labels=[m.name for m in models],
-                                rho=cfg.get("polytope.rho"), state_weight=cfg.get("polytope.state_weight"))
+                                rho=cfg.get("polytope.rho"), state_weight=cfg.get("polytope.state_weight"),
+                                basis="canonical")
 
 
 def _lmi(poly, cfg: DesignConfig):
