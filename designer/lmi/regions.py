@@ -174,6 +174,13 @@ class Piece:
         """Copy with the number ``attr`` replaced."""
         return replace(self, **{attr: float(value)})
 
+    def shrunk(self, eta: float, scale: float = 1.0) -> Piece:
+        """A piece strictly inside this one by a relative amount ``eta`` (``scale``: the rate
+        scale of the plant, rad/s, for pieces with absolute rates). The LMIs impose the shrunk
+        piece and the certificate proves the original one, so solver tolerances cannot push
+        the proved region outside the specification."""
+        return self
+
     def value(self, attr: str) -> float:
         return float(getattr(self, attr))
 
@@ -259,6 +266,9 @@ class HalfPlane(SPiece):
     def implies_stability(self):
         return self.alpha >= 0
 
+    def shrunk(self, eta, scale=1.0):
+        return HalfPlane(self.alpha + eta * max(abs(self.alpha), scale))
+
     @classmethod
     def from_values(cls, get):
         a = get("alpha")
@@ -309,6 +319,9 @@ class Disk(SPiece):
 
     def implies_stability(self):
         return self.center + self.radius <= 0
+
+    def shrunk(self, eta, scale=1.0):
+        return replace(self, radius=self.radius * (1.0 - eta))
 
     @classmethod
     def from_values(cls, get):
@@ -366,6 +379,9 @@ class Sector(SPiece):
     def implies_stability(self):
         return True
 
+    def shrunk(self, eta, scale=1.0):
+        return Sector(self.min_damping + eta * (1.0 - self.min_damping))
+
     @classmethod
     def from_values(cls, get):
         z = get("min_damping", lo=0.0, hi=1.0)
@@ -391,7 +407,8 @@ class VerticalStrip(SPiece):
     size: ClassVar[int] = 2
     n_coeffs: ClassVar[int] = 2
     spec_keys: ClassVar[tuple] = ("vertical_strip",)
-    relaxations: ClassVar[tuple] = (Relaxation("lo", -1, "vertical_strip"), Relaxation("hi", +1, "vertical_strip"))
+    relaxations: ClassVar[tuple] = (Relaxation("lo", -1, "vertical_strip"),
+                                    Relaxation("hi", +1, "vertical_strip"))
 
     def coeffs(self):
         return (2.0 * self.lo, -2.0 * self.hi)
@@ -415,6 +432,10 @@ class VerticalStrip(SPiece):
 
     def implies_stability(self):
         return self.hi <= 0
+
+    def shrunk(self, eta, scale=1.0):
+        w = eta * max(abs(self.lo), abs(self.hi), scale)
+        return VerticalStrip(self.lo + w, self.hi - w)
 
     def relaxed(self, attr, value):
         value = float(value)
@@ -471,6 +492,9 @@ class ZDisk(Piece):
     def implies_stability(self):
         return abs(self.center) + self.radius <= 1.0
 
+    def shrunk(self, eta, scale=1.0):
+        return replace(self, radius=self.radius * (1.0 - eta))
+
 
 @dataclass(frozen=True)
 class ZEllipse(Piece):
@@ -492,7 +516,8 @@ class ZEllipse(Piece):
     n_coeffs: ClassVar[int] = 3
 
     def coeffs(self):
-        return (-self.center / self.a, 0.5 * (1.0 / self.a + 1.0 / self.b), 0.5 * (1.0 / self.a - 1.0 / self.b))
+        ia, ib = 1.0 / self.a, 1.0 / self.b
+        return (-self.center * ia, 0.5 * (ia + ib), 0.5 * (ia - ib))
 
     @staticmethod
     def LM_from(w):
@@ -521,6 +546,9 @@ class ZEllipse(Piece):
 
     def implies_stability(self):
         return abs(self.center) + self.a <= 1.0 and self.b <= 1.0
+
+    def shrunk(self, eta, scale=1.0):
+        return replace(self, a=self.a * (1.0 - eta), b=self.b * (1.0 - eta))
 
 
 def _ellipse_signed_distance(p: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -629,7 +657,9 @@ def fit_inner_ellipse(member, target, points=None, context=()) -> tuple[float, f
     context = tuple(context)
 
     def in_ctx(z):
-        return np.all([p.contains(z) for p in context], axis=0) if context else np.ones(np.shape(z), dtype=bool)
+        if not context:
+            return np.ones(np.shape(z), dtype=bool)
+        return np.all([p.contains(z) for p in context], axis=0)
 
     both = lambda z: member(z) & target(z)  # noqa: E731
     R = 1.0
@@ -723,7 +753,8 @@ def fit_inner_ellipse(member, target, points=None, context=()) -> tuple[float, f
     shrink = FIT_SHRINK
     rings = (1.0, 0.8, 0.6, 0.4, 0.2, 0.0)
     for _ in range(60):
-        if contained(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb_]), CHECK_SAMPLES, rings)[0]:
+        if contained(np.array([cc]), np.array([shrink * ca]), np.array([shrink * cb_]), CHECK_SAMPLES,
+                     rings)[0]:
             break
         shrink *= 0.98
     else:
