@@ -943,7 +943,7 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
            "controller": section,
            "design": {"K": None if res.K is None else np.asarray(res.K).tolist(),
                       "L": None if obs.L is None else np.asarray(obs.L).tolist(),
-                      "basis": poly.basis_description() if hasattr(poly, "basis_description") else poly.basis,
+                      "basis": {"tag": poly.basis, **poly.basis_info},
                       "normalization": {"input_scale": values["polytope.input_scale"],
                                         "output_scale": values["polytope.output_scale"]},
                       "region": _region_spec(values, "lmi.region"),
@@ -957,8 +957,10 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
         "operating_point": {"u0": values["operating_point.u0"], "y0": values["operating_point.y0"]},
         "actuator": {"u_min": values["controller.u_min"], "u_max": values["controller.u_max"]},
         "sensor": {"y_min": values["sensor.y_min"], "y_max": values["sensor.y_max"]},
-        "plant_basis": {"description": poly.basis_description() if hasattr(poly, "basis_description")
-                        else str(poly.basis), "domain": domain, "units": _units(values)},
+        "plant_basis": {"description": str(poly.basis_info.get("description", poly.basis)), "tag": poly.basis,
+                        "domain": domain, "normalization": {"input_scale": values["polytope.input_scale"],
+                                                            "output_scale": values["polytope.output_scale"]},
+                        "units": _units(values)},
         "lmi": lmi,
         "rfl": rfl,
         "certificate": {"lmi": None if cert is None else {

@@ -127,6 +127,7 @@ class IdentifiedModel:
     delay_free: control.StateSpace | None = None
     delay_free_conversion: ZohConversion | None = None
     delay_free_analysis: ModelAnalysis | None = None
+    delay_free_discrete: control.StateSpace | None = None
     equilibrium: Equilibrium | None = None
     ranges: dict | None = None
     spectral: SpectralEstimate | None = None
@@ -152,6 +153,11 @@ class IdentifiedModel:
         dt_ctrl : float
             Controller sample time, s.
         """
+        dd = self.delay_free_discrete
+        if dd is not None and abs(dt_ctrl - self.recording.dt) <= 1e-9 * self.recording.dt:
+            # at the recording's own rate the identified discrete model is the plant: no d2c at all
+            return SampledModel.from_discrete(dd.A, dd.B, dd.C, dd.D, dt_ctrl, delay_samples=self.delay_samples,
+                                              label=self.name)
         c = self.delay_free
         return SampledModel.from_continuous(c.A, c.B, c.C, c.D, dt_ctrl, dead_time_s=self.dead_time_s,
                                             label=self.name)
@@ -465,6 +471,7 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
         delay_free=free,
         delay_free_conversion=conv,
         delay_free_analysis=free_an,
+        delay_free_discrete=controllable_canonical(free_tf),
         equilibrium=equilibrium,
         ranges=ranges,
         spectral=spectral,

@@ -36,6 +36,10 @@ DEFAULT_TOL = 0.05
 BAND_POINTS = 400
 #: The excited band: where the input's power spectral density is within this factor of its peak.
 EXCITED_FRACTION = 1e-2
+#: Stable modes faster than these multiples of the band's upper edge are residualized first (the
+#: first factor whose residualization keeps the response within half the tolerance).
+FAST_FACTORS = (4.0, 10.0, 30.0)
+FAST_FACTOR = FAST_FACTORS[0]
 
 
 @dataclass(frozen=True)
@@ -62,11 +66,13 @@ class Reduction:
     hankel: tuple
     error: float
     band: tuple
-    method: str = ("balanced residualization of the discrete delay-free model (DC gain kept); unstable, "
-                   "integrating and unresolved slow modes kept exactly")
+    fast: int = 0
+    method: str = ("modes beyond 4x the band residualized, then balanced residualization of the discrete "
+                   "delay-free model (DC gain kept); unstable, integrating and unresolved slow modes kept exactly")
 
     def to_dict(self) -> dict:
         return {"full_order": self.full_order, "order": self.order, "kept_exactly": self.kept,
+                "fast_residualized": self.fast,
                 "hankel_singular_values": list(self.hankel), "max_relative_error": self.error,
                 "band_rad_s": list(self.band), "method": self.method}
 
@@ -142,6 +148,16 @@ def _response(A, B, C, D, z) -> np.ndarray:
     return out
 
 
+def _padded(parts, extra: int, pole: float):
+    """``parts`` with ``extra`` states at ``pole`` that the input does not reach and the output does
+    not see: the transfer function is unchanged, the order is the one a common polytope needs."""
+    A, B, C, D = parts
+    if extra <= 0:
+        return parts
+    return (sla.block_diag(A, pole * np.eye(extra)), np.vstack([B, np.zeros((extra, B.shape[1]))]),
+            np.hstack([C, np.zeros((C.shape[0], extra))]), D)
+
+
 def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None = None):
     """Reduce a discrete SISO model (``sys_d.dt > 0``).
 
@@ -174,10 +190,47 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
     def keep_exactly(lam: complex) -> bool:  # unstable, integrating, or slower than the band
         return abs(lam) >= 1.0 - 1e-12 or (abs(lam) > 0 and abs(np.log(lam)) / dt < lo)
 
+    def speed(lam: complex) -> float:  # rad/s, inf at z = 0
+        return math.inf if abs(lam) < 1e-300 else float(abs(np.log(lam)) / dt)
+
+    # modes far faster than the band only pass their static gain into it: residualize them first
+    # (x_f = (I - A_f)^-1 B_f u, exact at DC), so that spurious poles near z = 0 never reach the
+    # continuous models (their logarithm is unbounded) — as many as keep the response within
+    # half the tolerance (the fastest first: beyond 4x, 10x, 30x the band's upper edge)
+    lams = np.linalg.eigvals(A)
+    stable = sorted((speed(lam) for lam in lams if abs(lam) < 1.0 - 1e-12), reverse=True)  # fastest first
+
+    def residualized(factor):
+        k = sum(1 for v in stable if v > factor * hi)
+        while 0 < k < len(stable) and stable[k] >= stable[k - 1] * (1 - 1e-9):
+            k -= 1  # never split a complex pair (or equal speeds)
+        if k == 0:
+            return A, B, C, D, 0
+        if k == len(stable):
+            threshold = 0.5 * stable[-1]
+        else:  # halfway (geometrically) to the next slower mode: no eigenvalue lies near it
+            threshold = math.sqrt(stable[k - 1] * stable[k]) if math.isfinite(stable[k - 1]) else 2 * stable[k]
+        (Ar, Br, Cr), (Af, Bf, Cf) = _split(
+            A, B, C, lambda lam: abs(lam) < 1.0 - 1e-12 and speed(lam) > threshold)
+        Dr = D + Cf @ np.linalg.solve(np.eye(Af.shape[0]) - Af, Bf)
+        return Ar, Br, Cr, Dr, Af.shape[0]
+
+    for factor in FAST_FACTORS:
+        Ar, Br, Cr, Dr, n_fast = residualized(factor)
+        if n_fast == 0 or float(np.max(np.abs(_response(Ar, Br, Cr, Dr, z) - G)
+                                       / np.maximum(np.abs(G), floor))) <= 0.5 * tol:
+            break
+    else:
+        Ar, Br, Cr, Dr, n_fast = A, B, C, D, 0
+    A, B, C, D = Ar, Br, Cr, Dr
     (As, Bs, Cs), (Ak, Bk, Ck) = _split(A, B, C, keep_exactly)
     nk = Ak.shape[0]
     if As.shape[0] == 0:
-        return ss, Reduction(n, n, nk, (), 0.0, (lo, hi))
+        parts = (Ak, Bk, Ck, D)
+        if order is not None and order > nk:
+            parts = _padded(parts, order - nk, math.exp(-FAST_FACTOR * hi * dt))
+        err = float(np.max(np.abs(_response(*parts, z) - G) / np.maximum(np.abs(G), floor)))
+        return control.ss(*parts, dt), Reduction(n, nk, nk, (), err, (lo, hi), n_fast)
     Ab, Bb, Cb, hsv = _balanced(As, Bs, Cs)
     ns = Ab.shape[0]
 
@@ -190,17 +243,17 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
 
     if order is not None:
         r = order - nk
-        if not 0 <= r <= ns:
-            raise DimensionError(f"reduction to order {order}: expected between {nk} (modes kept exactly) "
-                                 f"and {nk + ns}")
-        parts = build(r)
-        return control.ss(*parts, dt), Reduction(n, order, nk, tuple(hsv.tolist()), error(parts), (lo, hi))
+        if r < 0:
+            raise DimensionError(f"reduction to order {order}: expected at least {nk} (modes kept exactly)")
+        parts = _padded(build(min(r, ns)), r - min(r, ns), math.exp(-FAST_FACTOR * hi * dt))
+        return control.ss(*parts, dt), Reduction(n, order, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast)
     for r in range(ns + 1):
         parts = build(r)
         err = error(parts)
         if err <= tol:
-            return control.ss(*parts, dt), Reduction(n, r + nk, nk, tuple(hsv.tolist()), err, (lo, hi))
-    return ss, Reduction(n, n, nk, tuple(hsv.tolist()), 0.0, (lo, hi))
+            return control.ss(*parts, dt), Reduction(n, r + nk, nk, tuple(hsv.tolist()), err, (lo, hi), n_fast)
+    parts = build(ns)
+    return control.ss(*parts, dt), Reduction(n, ns + nk, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast)
 
 
 def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = None):
@@ -221,12 +274,11 @@ def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = N
         free_tf, delay = delay_free_part(m.arx.a, m.arx.b, m.arx.nk, m.arx.dt)
         band = excited_band(m.recording.u, m.recording.dt)
         prepared.append((m, free_tf, delay, band))
-    if order is None:
-        firsts = [reduce_discrete(tf, band=band, tol=tol)[1] for _, tf, _, band in prepared]
-        order = max(i.order for i in firsts)
+    if order is None:  # each model's own lowest order within tol; one common order: the largest
+        order = max(reduce_discrete(tf, band=band, tol=tol)[1].order for _, tf, _, band in prepared)
+    reduced = [reduce_discrete(tf, band=band, order=order) for _, tf, _, band in prepared]
     out, infos = [], []
-    for m, tf, delay, band in prepared:
-        red, info = reduce_discrete(tf, band=band, order=min(order, control.ss(tf).nstates))
+    for (m, tf, delay, band), (red, info) in zip(prepared, reduced, strict=True):
         red_tf = control.tf(red)
         full = red_tf * control.tf([1.0], np.r_[1.0, np.zeros(delay)], m.arx.dt) if delay else red_tf
         cont = tustin_d2c(full, prewarp=m.prewarp)
@@ -235,6 +287,6 @@ def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = N
         free = controllable_canonical(conv.system)
         out.append(replace(m, discrete=control.tf(full), continuous=cont, canonical=canon,
                            analysis=analyze(cont), delay_free=free, delay_free_conversion=conv,
-                           delay_free_analysis=analyze(free)))
+                           delay_free_analysis=analyze(free), delay_free_discrete=controllable_canonical(red_tf)))
         infos.append(info)
     return out, infos

@@ -153,6 +153,36 @@ class SampledModel:
             J[0, d + 1] = D
         return cls(Phi, Gamma, C, J, float(dt), float(dead_time_s), label)
 
+    @classmethod
+    def from_discrete(cls, A, B, C, D, dt: float, *, delay_samples: int = 0, label: str = "") -> SampledModel:
+        """A discrete model at the controller's own sample time, with ``delay_samples`` of dead time:
+        ``x[k+1] = A x[k] + B u[k-d]``, ``y[k] = C x[k] + D u[k-d-1]`` (the runtime reads y[k]
+        before u[k] acts, so a feedthrough reaches the sample one step later).
+
+        Parameters
+        ----------
+        A, B, C, D : array_like, shapes (n, n), (n, 1), (1, n), (1, 1)
+        dt : float
+            Sample time of the model, which is the controller's, s.
+        delay_samples : int
+            Whole samples of input dead time d >= 0.
+        """
+        A = np.atleast_2d(np.asarray(A, dtype=float))
+        n = A.shape[0]
+        B = np.asarray(B, dtype=float).reshape(n, 1)
+        C = np.asarray(C, dtype=float).reshape(1, n)
+        D = float(np.asarray(D, dtype=float).reshape(-1)[0])
+        d = int(delay_samples)
+        if d < 0:
+            raise DimensionError(f"SampledModel '{label}': delay must be >= 0 samples, got {d}")
+        m = d + (1 if D != 0.0 else 0)
+        Gamma = np.zeros((n, m + 1))
+        Gamma[:, d] = B[:, 0]
+        J = np.zeros((1, m + 1))
+        if D != 0.0:
+            J[0, d + 1] = D
+        return cls(A, Gamma, C, J, float(dt), float(d * dt), label)
+
     def padded(self, memory: int) -> SampledModel:
         """The same model with its memory padded with zero columns to ``memory``."""
         if memory < self.memory:

@@ -128,7 +128,7 @@ def test_identify_writes_models_json_key_paths(tmp_path, capsys):
     assert code == 0 and "symmetric" in stdout
     doc = json.loads((out / "models.json").read_text())
     m = doc["models"][0]
-    assert doc["schema_version"] == 1
+    assert doc["schema_version"] == 2
     assert m["name"] == "symmetric" and m["dt"] == pytest.approx(0.05)
     assert (m["arx"]["na"], m["arx"]["nb"], m["arx"]["nk"]) == (3, 2, 0)
     assert len(m["arx"]["a"]) == 3 and len(m["arx"]["b"]) == 2

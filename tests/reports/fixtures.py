@@ -195,7 +195,7 @@ def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
         rand_poles.extend(_complex_list(np.linalg.eigvals(A - B @ K)))
     hinf_bound = 1.1 * max(v["hinf"] for v in verts)
     return {
-        "schema_version": 1,
+        "schema_version": 2,
         "status": "certified" if all(v["in_region"] for v in verts) else "uncertified",
         "K": K.tolist(),
         "bounds": {"hinf": hinf_bound, "h2": 0.6 * hinf_bound},
@@ -288,7 +288,7 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                 entry[f] = {"median": float(np.median(v)), "worst": float(np.max(v))}
             summary.append(entry)
     return {
-        "schema_version": 1, "dt": dt, "duration_s": dur, "scenarios": scenarios,
+        "schema_version": 2, "dt": dt, "duration_s": dur, "scenarios": scenarios,
         "plants": plants, "controllers": controllers, "metrics": metrics, "summary": summary,
         "traces": traces,
         "assumptions": [
@@ -474,7 +474,7 @@ def _build(seed: int) -> str:
     syn = _synthesis(models, rng)
     val = _validation(models, rng)
     gains = _gains(models, syn)
-    art = {"models": {"schema_version": 1, "tool": {"name": "designer", "version": "0.1.0"},
+    art = {"models": {"schema_version": 2, "tool": {"name": "designer", "version": "0.1.0"},
                       "models": models},
            "synthesis": syn, "gains": gains, "validation": val}
     return json.dumps(to_jsonable(art), allow_nan=False)
@@ -513,7 +513,7 @@ def sweep_artifact() -> dict:
                            "verdict": {"LMI": {"pass": ok}, "RFL": {"pass": True}},
                            "worst": {"control_tv": tv, "rejection_time_s": rej,
                                      "noise_to_control_gain": noise}})
-    return {"schema_version": 1, "params": {"lmi.region.alpha": list(SWEEP_ALPHA),
+    return {"schema_version": 2, "params": {"lmi.region.alpha": list(SWEEP_ALPHA),
                                             "lmi.objective.hinf_weight": list(SWEEP_WEIGHT)},
             "points": points, "warnings": []}
 
