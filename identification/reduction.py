@@ -188,10 +188,10 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
     floor = 1e-3 * float(np.max(np.abs(G))) if G.size else 1.0
 
     def keep_exactly(lam: complex) -> bool:  # unstable, integrating, or slower than the band
-        return abs(lam) >= 1.0 - 1e-12 or (abs(lam) > 0 and abs(np.log(lam)) / dt < lo)
+        return abs(lam) >= 1.0 - 1e-12 or (abs(lam) > 0 and abs(np.log(complex(lam))) / dt < lo)
 
     def speed(lam: complex) -> float:  # rad/s, inf at z = 0
-        return math.inf if abs(lam) < 1e-300 else float(abs(np.log(lam)) / dt)
+        return math.inf if abs(lam) < 1e-300 else float(abs(np.log(complex(lam))) / dt)
 
     # modes far faster than the band only pass their static gain into it: residualize them first
     # (x_f = (I - A_f)^-1 B_f u, exact at DC), so that spurious poles near z = 0 never reach the
