@@ -36,10 +36,9 @@ DEFAULT_TOL = 0.05
 BAND_POINTS = 400
 #: The excited band: where the input's power spectral density is within this factor of its peak.
 EXCITED_FRACTION = 1e-2
-#: Stable modes faster than these multiples of the band's upper edge are residualized first (the
-#: first factor whose residualization keeps the response within half the tolerance).
-FAST_FACTORS = (4.0, 10.0, 30.0)
-FAST_FACTOR = FAST_FACTORS[0]
+#: Stable modes faster than this multiple of the excited band's upper edge are not informed by
+#: the data (noise and aliasing fit them): they are residualized first, their static gain kept.
+FAST_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -67,12 +66,14 @@ class Reduction:
     error: float
     band: tuple
     fast: int = 0
-    method: str = ("modes beyond 4x the band residualized, then balanced residualization of the discrete "
-                   "delay-free model (DC gain kept); unstable, integrating and unresolved slow modes kept exactly")
+    fast_error: float = 0.0
+    method: str = ("modes beyond 2x the excited band residualized (not informed by the data), then balanced "
+                   "residualization of the discrete delay-free model (DC gain kept); unstable, integrating and "
+                   "unresolved slow modes kept exactly")
 
     def to_dict(self) -> dict:
         return {"full_order": self.full_order, "order": self.order, "kept_exactly": self.kept,
-                "fast_residualized": self.fast,
+                "fast_residualized": self.fast, "fast_residualization_error": self.fast_error,
                 "hankel_singular_values": list(self.hankel), "max_relative_error": self.error,
                 "band_rad_s": list(self.band), "method": self.method}
 
@@ -148,16 +149,6 @@ def _response(A, B, C, D, z) -> np.ndarray:
     return out
 
 
-def _padded(parts, extra: int, pole: float):
-    """``parts`` with ``extra`` states at ``pole`` that the input does not reach and the output does
-    not see: the transfer function is unchanged, the order is the one a common polytope needs."""
-    A, B, C, D = parts
-    if extra <= 0:
-        return parts
-    return (sla.block_diag(A, pole * np.eye(extra)), np.vstack([B, np.zeros((extra, B.shape[1]))]),
-            np.hstack([C, np.zeros((C.shape[0], extra))]), D)
-
-
 def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None = None):
     """Reduce a discrete SISO model (``sys_d.dt > 0``).
 
@@ -193,15 +184,17 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
     def speed(lam: complex) -> float:  # rad/s, inf at z = 0
         return math.inf if abs(lam) < 1e-300 else float(abs(np.log(complex(lam))) / dt)
 
-    # modes far faster than the band only pass their static gain into it: residualize them first
-    # (x_f = (I - A_f)^-1 B_f u, exact at DC), so that spurious poles near z = 0 never reach the
-    # continuous models (their logarithm is unbounded) — as many as keep the response within
-    # half the tolerance (the fastest first: beyond 4x, 10x, 30x the band's upper edge)
+    # modes far faster than anything the experiment excited are not informed by the data (an ARX
+    # fit places poles there to whiten noise and aliasing): residualize them first
+    # (x_f = (I - A_f)^-1 B_f u, exact at DC), so that spurious poles near z = 0 or z = -1 never
+    # reach the models or the regions
     lams = np.linalg.eigvals(A)
     stable = sorted((speed(lam) for lam in lams if abs(lam) < 1.0 - 1e-12), reverse=True)  # fastest first
 
-    def residualized(factor):
+    def residualized(factor, at_most=None):
         k = sum(1 for v in stable if v > factor * hi)
+        if at_most is not None:
+            k = min(k, at_most)
         while 0 < k < len(stable) and stable[k] >= stable[k - 1] * (1 - 1e-9):
             k -= 1  # never split a complex pair (or equal speeds)
         if k == 0:
@@ -215,22 +208,19 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
         Dr = D + Cf @ np.linalg.solve(np.eye(Af.shape[0]) - Af, Bf)
         return Ar, Br, Cr, Dr, Af.shape[0]
 
-    for factor in FAST_FACTORS:
-        Ar, Br, Cr, Dr, n_fast = residualized(factor)
-        if n_fast == 0 or float(np.max(np.abs(_response(Ar, Br, Cr, Dr, z) - G)
-                                       / np.maximum(np.abs(G), floor))) <= 0.5 * tol:
-            break
-    else:
-        Ar, Br, Cr, Dr, n_fast = A, B, C, D, 0
+    cap = None if order is None else max(0, n - order)  # a required order keeps enough states
+    Ar, Br, Cr, Dr, n_fast = residualized(FAST_FACTOR, cap)
+    G_arx = G
     A, B, C, D = Ar, Br, Cr, Dr
+    G = _response(A, B, C, D, z)  # the reference from here on: the data do not inform faster modes
+    fast_error = float(np.max(np.abs(G - G_arx) / np.maximum(np.abs(G_arx), floor)))
     (As, Bs, Cs), (Ak, Bk, Ck) = _split(A, B, C, keep_exactly)
     nk = Ak.shape[0]
     if As.shape[0] == 0:
         parts = (Ak, Bk, Ck, D)
-        if order is not None and order > nk:
-            parts = _padded(parts, order - nk, math.exp(-FAST_FACTOR * hi * dt))
+
         err = float(np.max(np.abs(_response(*parts, z) - G) / np.maximum(np.abs(G), floor)))
-        return control.ss(*parts, dt), Reduction(n, nk, nk, (), err, (lo, hi), n_fast)
+        return control.ss(*parts, dt), Reduction(n, nk, nk, (), err, (lo, hi), n_fast, fast_error)
     Ab, Bb, Cb, hsv = _balanced(As, Bs, Cs)
     ns = Ab.shape[0]
 
@@ -245,15 +235,18 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
         r = order - nk
         if r < 0:
             raise DimensionError(f"reduction to order {order}: expected at least {nk} (modes kept exactly)")
-        parts = _padded(build(min(r, ns)), r - min(r, ns), math.exp(-FAST_FACTOR * hi * dt))
-        return control.ss(*parts, dt), Reduction(n, order, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast)
+        if r > ns:
+            raise DimensionError(f"reduction to order {order}: at most {ns + nk} states remain after the "
+                                 "fast modes")
+        parts = build(r)
+        return control.ss(*parts, dt), Reduction(n, order, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast, fast_error)
     for r in range(ns + 1):
         parts = build(r)
         err = error(parts)
         if err <= tol:
-            return control.ss(*parts, dt), Reduction(n, r + nk, nk, tuple(hsv.tolist()), err, (lo, hi), n_fast)
+            return control.ss(*parts, dt), Reduction(n, r + nk, nk, tuple(hsv.tolist()), err, (lo, hi), n_fast, fast_error)
     parts = build(ns)
-    return control.ss(*parts, dt), Reduction(n, ns + nk, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast)
+    return control.ss(*parts, dt), Reduction(n, ns + nk, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast, fast_error)
 
 
 def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = None):
