@@ -428,8 +428,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits) -> _Tune
                          f"{_fmt_lim(loop_limits.get('noise_to_control_gain'))}), disk margin "
                          f"{a['min_disk_margin']:.3g} (limit {_fmt_lim(loop_limits.get('min_disk_margin'))})"
                          if t.section is not None else ""))
-        if t.meets(loop_limits):
-            break
+        if t.meets(loop_limits) or t.section is None:
+            break  # met, or no controller at all: the effort weight does not change the region's feasibility
     chosen, best = next((x for x in tries if x[1].meets(loop_limits)), None) or max(
         (x for x in tries if x[1].proved), key=lambda x: _closeness(x[1], loop_limits), default=tries[-1])
     setup(*chosen)
