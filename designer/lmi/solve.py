@@ -52,6 +52,12 @@ SOLVER_TOLERANCES = {"CLARABEL": 1e-8, "SCS": 1e-6, "CVXOPT": 1e-8}
 MARGIN_FACTOR = 3.0
 #: Re-solves in the basis of the previous solution's X (step 3 above).
 RECENTER = 2
+#: When only the H∞/H2 blocks of a certificate fail (they have constant terms), these scalings
+#: of (X, Y) — the same K — are tried before re-solving.
+CERTIFICATE_SCALES = (1 + 1e-6, 1 + 1e-5, 1 + 1e-4, 1 + 1e-3)
+#: The centre vertex is solved first (for the solve basis) from this many vertices on; below,
+#: it would cost a large part of the full problem.
+PRESOLVE_MIN_VERTICES = 4
 #: Convex-concave iterations of the gain stage, and their relative stopping decrease.
 GAIN_ITERATIONS = 8
 GAIN_RTOL = 1e-3
@@ -311,10 +317,20 @@ def solve_gain(
             except np.linalg.LinAlgError:
                 Ks = None
             if Ks is not None and np.all(np.isfinite(Ks)):
+                cc = prob.certificate(Xs, Ks, region)
+                if not cc["ok"] and cc["x_min_eig"] > 0 and cc["region_max_eig"] < 0:
+                    # only the blocks with constant terms (B1, I) fail: they gain from a slightly
+                    # larger X (with Y = K X: the same K; the region LMIs are homogeneous)
+                    for t in CERTIFICATE_SCALES:
+                        cct = prob.certificate(t * Xs, Ks, region)
+                        if cct["ok"]:
+                            Xs, cc = t * Xs, cct
+                            cc["describe"] += f" (X scaled by {t:.6g} for the certificate)"
+                            break
                 att["Xs"], att["Ks"] = Xs, Ks
                 att["X"] = T @ Xs @ T.T / (c * c)
                 att["K"] = np.linalg.solve(T.T, Ks.T).T
-                att["cc"] = _unscaled_cc(prob.certificate(Xs, Ks, region), c)
+                att["cc"] = _unscaled_cc(cc, c)
         wall = raw["wall_time_s"] + build
         out.stages.append({"stage": stage, "solver": slv, "basis": basis_name, "disturbance_scale": c,
                            "status": raw["status"], "time_s": wall,
@@ -362,7 +378,7 @@ def solve_gain(
         if guess is not None:
             c1 = 1.0 if guess[1] is None else 1.0 / guess[1]
             T1, name1 = T0 @ _sqrt_psd(guess[0], c1 * c1), "Riccati-normalized"
-    if presolve and len(polytope) > 1 and not gain_mode:
+    if presolve and len(polytope) >= PRESOLVE_MIN_VERTICES and not gain_mode:
         # the centre vertex alone (a problem len(polytope) times smaller) gives the solve basis
         # in which the polytope's X is close to the identity, and the disturbance scale (not
         # for H∞-only designs: their optimum may leave X nearly singular, the gain stage
