@@ -15,12 +15,14 @@ Targets: ours ≤ 2 × plain on every row; no row where ours fails (not certifie
 while the plain formulation succeeds (status optimal and its LMIs hold in numpy).
 A thesis-polytope row (continuous, the thesis region) is printed first.
 
+Times are medians of alternating runs (fast rows are repeated within a few seconds' budget).
 Run: ``python benchmarks/bench_lmi.py [--quick]`` (``--quick``: n ≤ 10, ≤ 10 vertices).
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 import warnings
@@ -38,6 +40,9 @@ from identification.sampled import SampledModel
 
 TARGET_RATIO = 2.0
 MARGIN = 1e-7
+#: Extra alternating repeats of a row while they fit in this budget (medians are printed).
+REPEAT_BUDGET_S = 4.0
+MAX_REPEATS = 8
 TABLE_C1 = [
     ([-1.6432, 0.7629, -0.1197], [-0.0152, 0.0]),
     ([-1.4203, 0.6370, -0.2166], [-0.0246, 0.0]),
@@ -132,14 +137,22 @@ def timed(fn):
 
 
 def row(label, poly, region, rows):
+    """One table row: medians of alternating runs (more repeats for fast rows: the machine
+    is shared, single runs of 0.1 s vary by ±50 %)."""
     obj = Objective(hinf_weight=1.0, h2_weight=1.0)
     t_plain, (st, plain_ok) = timed(lambda: plain_cvxpy(poly, region))
     t_ours, res = timed(lambda: synthesize_polytope(poly, region=region, objective=obj))
+    reps = int(min(MAX_REPEATS, max(0, REPEAT_BUDGET_S // max(t_plain + t_ours, 1e-3))))
+    tp, to = [t_plain], [t_ours]
+    for _ in range(reps):
+        tp.append(timed(lambda: plain_cvxpy(poly, region))[0])
+        to.append(timed(lambda: synthesize_polytope(poly, region=region, objective=obj))[0])
+    t_plain, t_ours = statistics.median(tp), statistics.median(to)
     ours_ok = res.status == "certified" and res.solver["name"] == "CLARABEL"
     ratio = t_ours / t_plain
     rows.append((ratio, plain_ok, ours_ok))
     print(f"   {label:<28} {poly.n:>3} {len(poly):>3} {t_plain:9.2f} {st:>18} {'yes' if plain_ok else 'no':>4} "
-          f"{t_ours:9.2f} {res.status:>12} {len(res.stages):>6} {ratio:7.2f}", flush=True)
+          f"{t_ours:9.2f} {res.status:>12} {len(res.stages):>6} {ratio:7.2f} {len(tp):>5}", flush=True)
 
 
 def main(argv=None) -> int:
@@ -152,7 +165,7 @@ def main(argv=None) -> int:
     print("LMI synthesis with certification vs a plain cvxpy + Clarabel formulation of the same LMIs")
     print("(mixed H2/Hinf, decay region alpha = 0.05 1/s, random families, dt = 0.02 s for discrete)")
     print(f"   {'case':<28} {'n':>3} {'N':>3} {'plain s':>9} {'plain status':>18} {'ok':>4} "
-          f"{'ours s':>9} {'ours':>12} {'solves':>6} {'ratio':>7}")
+          f"{'ours s':>9} {'ours':>12} {'solves':>6} {'ratio':>7} {'runs':>5}")
     rows: list = []
     thesis = Polytope.from_models([tustin_d2c(arx_to_discrete_tf(a, b, 0, 0.05)) for a, b in TABLE_C1])
     plain_cvxpy(thesis, thesis_region())  # warm-up (imports, first-call caches) for both

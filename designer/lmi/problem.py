@@ -114,6 +114,7 @@ class SynthesisProblem:
         margin: float = 1e-7,
         gain: str | None = None,
         gain_basis: np.ndarray | None = None,
+        frozen: dict | None = None,
     ):
         import cvxpy as cp
 
@@ -130,6 +131,15 @@ class SynthesisProblem:
         # tolerances are relative to the data: a fast continuous plant has ‖A‖ ≫ 1)
         self.dyn_scale = max(1.0, max(float(np.linalg.norm(v.A, 2)) for v in polytope.vertices))
         eps_d = eps * self.dyn_scale
+        self.has_hinf_bound, self.has_h2_bound = bool(hinf_bound), bool(h2_bound)
+        G = np.eye(n) if gain_basis is None else np.asarray(gain_basis, dtype=float)
+        self._G, self._Gi, self._M = G, np.linalg.inv(G), G.T @ G
+        self._mu_ref = 1.0
+        # frozen: the numbers are known now ({"region": ..., "objective": ..., ...} as for
+        # set_values) and enter as constants: a one-shot solve skips cvxpy's slower
+        # parametrized (DPP) canonicalization
+        self.frozen = frozen is not None
+        values = None if frozen is None else self.values_for(**frozen)
         X = cp.Variable((n, n), symmetric=True, name="X")
         Y = cp.Variable((m, n), name="Y")
         self.X, self.Y = X, Y
@@ -139,6 +149,8 @@ class SynthesisProblem:
         perf = self.hinf or self.h2
 
         def par(name, **kw):
+            if values is not None:
+                return values[name]
             p = cp.Parameter(name=name, **kw)
             self.params[name] = p
             return p
@@ -213,8 +225,6 @@ class SynthesisProblem:
             cons.append(self.h2_expr <= par("h2_bound_param", nonneg=True))
         self.mu = None
         self.t = None
-        G = np.eye(n) if gain_basis is None else np.asarray(gain_basis, dtype=float)
-        self._G, self._Gi, self._M = G, np.linalg.inv(G), G.T @ G
         Minv = self._Gi @ self._Gi.T
         Minv = 0.5 * (Minv + Minv.T)
         if gain == "center":
@@ -255,14 +265,17 @@ class SynthesisProblem:
                 obj = obj + par("hinf_weight", nonneg=True) * self.gam
             if self.h2:
                 obj = obj + par("h2_weight", nonneg=True) * self.h2_expr
-        self.has_hinf_bound, self.has_h2_bound = bool(hinf_bound), bool(h2_bound)
         self.problem = cp.Problem(cp.Minimize(obj), cons)
         self.last_solver = None
 
     @classmethod
     def for_design(cls, polytope, region, objective: Objective, *, margin: float, gain: str | None = None,
-                   gain_basis=None) -> SynthesisProblem:
-        """The problem for ``region`` (Region or LMIRegion) and ``objective``."""
+                   gain_basis=None, frozen: dict | None = None) -> SynthesisProblem:
+        """The problem for ``region`` (Region or LMIRegion) and ``objective``; ``frozen``
+        (keyword arguments of :meth:`values_for` without region and objective) builds it with
+        constants for one solve."""
+        if frozen is not None:
+            frozen = {"region": region, "objective": objective, **frozen}
         pieces = problem_pieces(region, polytope.dt, objective.performance)
         return cls(
             polytope,
@@ -275,6 +288,7 @@ class SynthesisProblem:
             margin=margin,
             gain=gain,
             gain_basis=gain_basis,
+            frozen=frozen,
         )
 
     def pieces_for(self, region) -> tuple:
@@ -285,45 +299,51 @@ class SynthesisProblem:
             raise ValueError(f"region pieces {kinds} differ from the compiled structure {self.kinds}")
         return pieces
 
-    def set_values(self, region, objective: Objective | None = None, *, X0=None, mu_max=None, mu_ref=1.0,
-                   t0=None):
-        """Write the numbers of ``region`` / ``objective`` into the Parameters.
+    def values_for(self, region, objective: Objective | None = None, *, X0=None, mu_max=None, mu_ref=1.0,
+                   t0=None) -> dict:
+        """The numbers of ``region`` / ``objective`` for the Parameters, by name.
 
         ``X0`` is the linearization point of the gain LMI (polytope basis), ``mu_max`` the
         bound on ``μ`` (``gain_bound²``, gain mode ``"bound"``), ``mu_ref`` the expected size
-        of ``μ`` (numerical scaling only)."""
-        P = self.params
+        of ``μ`` (numerical scaling only), ``t0`` the surrogate's ``X_polytope ⪰ t0 I``."""
+        P = {}
         for idx, p in enumerate(self.pieces_for(region)):
             # the LMIs impose the piece shrunk by REGION_SHRINK; the certificate proves the piece
             for j, c in enumerate(p.shrunk(REGION_SHRINK, self.dyn_scale).coeffs()):
-                P[f"r{idx}_{j}"].value = float(c)
+                P[f"r{idx}_{j}"] = float(c)
         if objective is not None:
             if self.gain in (None, "bound"):
                 if self.hinf:
-                    P["hinf_weight"].value = objective.hinf_weight
+                    P["hinf_weight"] = objective.hinf_weight
                 if self.h2:
-                    P["h2_weight"].value = objective.h2_weight
+                    P["h2_weight"] = objective.h2_weight
             if self.has_hinf_bound:
                 g0 = objective.hinf_bound
-                P["hinf_bound_param"].value = g0 * g0 if self.form == "squared" else g0
+                P["hinf_bound_param"] = g0 * g0 if self.form == "squared" else g0
             if self.has_h2_bound:
-                P["h2_bound_param"].value = objective.h2_bound**2
-        if self.gain == "surrogate":
+                P["h2_bound_param"] = objective.h2_bound**2
+        if self.gain is not None:
             self._mu_ref = float(mu_ref) if mu_ref and np.isfinite(mu_ref) and mu_ref > 0 else 1.0
-            P["gain_scale"].value = 1.0 / np.sqrt(self._mu_ref)
-            P["t0"].value = float(t0)
+        if self.gain == "surrogate":
+            P["gain_scale"] = 1.0 / np.sqrt(self._mu_ref)
+            P["t0"] = float(t0)
         if self.gain in ("bound", "minimize"):
             X0 = np.asarray(X0, dtype=float)
             X0s = self._Gi @ (0.5 * (X0 + X0.T)) @ self._Gi.T
             X0s = 0.5 * (X0s + X0s.T)
             MX0 = self._M @ X0s
-            P["MX0"].value = MX0
+            P["MX0"] = MX0
             Q0 = X0s @ MX0
-            P["X0MX0"].value = 0.5 * (Q0 + Q0.T)
-            self._mu_ref = float(mu_ref) if mu_ref and np.isfinite(mu_ref) and mu_ref > 0 else 1.0
-            P["gain_scale"].value = 1.0 / np.sqrt(self._mu_ref)
+            P["X0MX0"] = 0.5 * (Q0 + Q0.T)
+            P["gain_scale"] = 1.0 / np.sqrt(self._mu_ref)
             if self.gain == "bound":
-                P["mu_max"].value = float(mu_max) / self._mu_ref
+                P["mu_max"] = float(mu_max) / self._mu_ref
+        return P
+
+    def set_values(self, region, objective: Objective | None = None, **kw):
+        """Write the numbers (:meth:`values_for`) into the Parameters."""
+        for name, val in self.values_for(region, objective, **kw).items():
+            self.params[name].value = val
 
     def solve(self, region, objective: Objective | None = None, *, solver: str = "CLARABEL",
               X0=None, mu_max=None, mu_ref=1.0, t0=None, **solver_opts) -> dict:
@@ -334,7 +354,8 @@ class SynthesisProblem:
         solution is present ``X``, ``Y``, ``gam``, ``trQ``, ``mu``."""
         from .solve import run_solver
 
-        self.set_values(region, objective, X0=X0, mu_max=mu_max, mu_ref=mu_ref, t0=t0)
+        if not self.frozen:
+            self.set_values(region, objective, X0=X0, mu_max=mu_max, mu_ref=mu_ref, t0=t0)
         warm = solver == "SCS" and self.last_solver == "SCS" and self.X.value is not None
         self.last_solver = solver
         out = run_solver(self.problem, solver, solver_opts, warm_start=warm)

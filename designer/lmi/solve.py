@@ -298,12 +298,17 @@ def solve_gain(
     perf = objective.performance
 
     def attempt(T, slv, eps_, basis_name, *, c=1.0, gain=None, X0=None, mu_max=None, mu_ref=1.0, t0=None,
-                prob=None, stage=label, obj=objective, poly=polytope):
+                prob=None, stage=label, obj=objective, poly=polytope, reuse=False):
         obj_s = _scaled_objective(obj, c)
         t_build = time.perf_counter()
         if prob is None:
             sp = _wscaled(poly.transformed(T), c)
-            prob = SynthesisProblem.for_design(sp, region, obj_s, margin=eps_, gain=gain, gain_basis=T)
+            # one-shot problems are built with constants (faster to canonicalize); those that
+            # are re-solved with new numbers (the gain iterations) keep cvxpy Parameters
+            frozen = None if reuse else {"X0": None if X0 is None else X0 * c * c, "mu_max": mu_max,
+                                         "mu_ref": mu_ref, "t0": t0}
+            prob = SynthesisProblem.for_design(sp, region, obj_s, margin=eps_, gain=gain, gain_basis=T,
+                                               frozen=frozen)
         build = time.perf_counter() - t_build
         raw = prob.solve(region, obj_s, solver=slv, X0=None if X0 is None else X0 * c * c, mu_max=mu_max,
                          mu_ref=mu_ref, t0=t0, **(solver_options or {}))
@@ -374,7 +379,7 @@ def solve_gain(
         # an H2 criterion has an attained optimum near the LQR's (an H∞-only optimum may be
         # reached only as ‖K‖ → ∞, far from any Riccati guess): the centre's LQR closed-loop
         # Gramian gives a first basis and disturbance scale, for free
-        guess = _riccati_guess(polytope.transformed(T0), objective)
+        guess = _riccati_guess(polytope.transformed(T0), objective, region)
         if guess is not None:
             c1 = 1.0 if guess[1] is None else 1.0 / guess[1]
             T1, name1 = T0 @ _sqrt_psd(guess[0], c1 * c1), "Riccati-normalized"
@@ -452,15 +457,20 @@ def solve_gain(
     return out
 
 
-def _riccati_guess(poly, objective: Objective):
+def _riccati_guess(poly, objective: Objective, region=None):
     """``(X, level)``: a guess of the LMIs' ``X`` from the centre vertex — the closed-loop
-    Gramian of the LQR gain (z2 weights, else z∞; slightly regularized) — or None.
-
-    One Riccati equation and one Lyapunov equation (scipy), used only to choose the solve
-    basis of one-vertex problems, where no smaller LMI problem exists to ask."""
+    Gramian of the LQR gain (z2 weights, else z∞; slightly regularized; on ``A + α I`` or
+    ``A / ρ`` when the region bounds the decay rate, so that the guess decays as asked) — or
+    None. One Riccati equation and one Lyapunov equation (scipy), used only to choose the
+    first solve basis."""
     import scipy.linalg as sla
 
+    from dataclasses import replace as _replace
+
     v = poly.centre()
+    hp = None if region is None else region.piece("half_plane")
+    if hp is not None and hp.alpha > 0:
+        v = _replace(v, A=v.A + hp.alpha * np.eye(v.n) if poly.dt == 0 else v.A * math.exp(hp.alpha * poly.dt))
     if v.C2 is not None and objective.uses_h2:
         C, D = v.C2, v.D22
     else:
@@ -495,8 +505,15 @@ def _riccati_guess(poly, objective: Objective):
     X = 0.5 * (X + X.T)
     if not (np.all(np.isfinite(X)) and np.min(np.linalg.eigvalsh(X)) > 0):
         return None
-    Ccl = C + D @ K
-    level = float(np.sqrt(max(np.trace(Ccl @ X @ Ccl.T), 0.0)))
+    if objective.uses_hinf:  # the level the disturbance scale normalizes (as _level)
+        from designer.analysis.norms import hinf_norm, hinf_norm_discrete
+
+        w = poly.centre()
+        f = hinf_norm if poly.dt == 0 else hinf_norm_discrete
+        level = f(w.A + w.B2 @ K, w.B1, w.C1 + w.D12 @ K, w.D11)
+    else:
+        Ccl = C + D @ K
+        level = float(np.sqrt(max(np.trace(Ccl @ X @ Ccl.T), 0.0)))
     return X, (level if level > 0 and math.isfinite(level) else None)
 
 
@@ -673,7 +690,8 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
     it = 0
     for it in range(GAIN_ITERATIONS):
         att = attempt(T, base["solver"], base["margin"], "gain", gain="minimize", X0=X0, prob=prob,
-                      mu_ref=cur_norm ** 2, stage=f"{label} gain stage {it + 1}", obj=obj_min, c=c)
+                      mu_ref=cur_norm ** 2, stage=f"{label} gain stage {it + 1}", obj=obj_min, c=c,
+                      reuse=True)
         prob = att["prob"]
         if not within(att):
             break
@@ -691,7 +709,7 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
         for k in range(3):
             att = attempt(T, base["solver"], base["margin"], "gain", gain="bound", X0=X0,
                           mu_max=bound * bound, mu_ref=bound * bound, prob=prob_b,
-                          stage=f"{label} gain bound {k + 1}", c=c)
+                          stage=f"{label} gain bound {k + 1}", c=c, reuse=True)
             prob_b = att["prob"]
             if "X" not in att or not att["cc"]["ok"]:
                 break

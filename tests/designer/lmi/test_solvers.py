@@ -133,13 +133,19 @@ def test_diagonal_scaling_only_when_it_improves_the_conditioning_figure():
     assert res.status == "certified"
 
 
-def test_unscaled_canonical_thesis_polytope_is_rescued_by_the_recentred_basis():
-    # the raw companion form (issue 3: inaccurate and uncertified in one solve) is re-solved
-    # in the basis of its own solution and certifies
+def test_unscaled_canonical_thesis_polytope_certifies_in_the_libraries_solve_basis():
+    # the raw companion form (issue 3: inaccurate and uncertified when solved as it is) is
+    # solved in a basis of the library's choosing (the LQR Gramian of the centre, then the
+    # basis of its own solution if needed) and certifies
+    from designer.lmi.solve import solve_gain
+
     poly = Polytope.from_models(thesis_models(), basis="canonical")
     res = synthesize_polytope(poly, region=thesis_region(), scale=False)
     assert res.status == "certified"
-    assert len(res.stages) >= 2
+    assert res.stages[0]["basis"] != "given"
+    # without the pre-solve basis, the re-centred solves rescue it
+    sol = solve_gain(poly, thesis_region(), Objective(), scale=False, presolve=False)
+    assert sol.cc is not None and sol.cc["ok"]
 
 
 def test_solver_warnings_reach_the_result_and_never_escape():
