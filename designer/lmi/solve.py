@@ -3,19 +3,29 @@
 :func:`run_solver` runs one cvxpy solve and records every warning raised on the way (cvxpy's
 "Solution may be inaccurate", numpy RuntimeWarnings, …) as text, so it reaches the result's
 ``warnings`` instead of Python's warning machinery. :func:`solve_gain` is the one design
-routine shared by the state-feedback synthesis and the (dual) observer:
+routine shared by the state-feedback synthesis and the (dual) observer. A change of state
+basis is a congruence of every LMI and a scaling of the disturbance scales both norms, so
+neither changes the problem — only how well the solver's absolute tolerances and the
+strictness margins ε fit it:
 
-1. the first solve in the polytope's basis, or a common diagonal scaling of it when that
-   improves the conditioning figure (:func:`designer.lmi.polytope.row_col_norm_ratio`);
-2. a solver error is retried with the fallback solver;
-3. a solution that is inaccurate or fails the numpy LMI certificate is re-solved in the basis
-   in which its own ``X`` is the identity (``x = T X^{1/2} x̃``): the margins ε and the
-   solver's tolerances are then uniform over the state directions — the basis change is a
-   congruence of every LMI, so the problem is the same;
-4. optionally the gain stage: ``‖K‖`` minimized subject to the first stage's bounds relaxed
-   by ``(1 + δ)``, and/or a hard bound on ``‖K‖`` (convex-concave iterations).
+1. the first basis: the polytope's own, or a common diagonal scaling of it when that lowers
+   the conditioning figure (:func:`designer.lmi.polytope.row_col_norm_ratio`); for H2
+   criteria then the basis in which the closed-loop Gramian of the centre's LQR gain (on the
+   decay-shifted plant) is the identity, with the disturbance scaled to a level of 1; from
+   :data:`PRESOLVE_MIN_VERTICES` vertices on, the basis in which the solution ``X`` of the
+   centre vertex alone (a problem that many times smaller) is the identity;
+2. a solver error or an unproved infeasibility is retried in another basis, then with the
+   fallback solver;
+3. a solution whose numpy LMI certificate fails only in the blocks with constant terms is
+   rescaled (``X, Y → t X, t Y``: the same ``K``); one that still fails, whose ``X`` is badly
+   conditioned or whose level is far from 1 is re-solved in the basis in which its own ``X``
+   is the identity (:data:`RECENTER` times, kept only when better);
+4. optionally the gain stage: ``‖K‖`` minimized subject to the first stage's criteria relaxed
+   by ``(1 + δ)``, and/or a hard bound on ``‖K‖`` (:func:`_gain_stage`).
 
-Each solve calls ``progress(text)`` with what was solved and its elapsed time.
+One-shot problems are built with constants; problems re-solved with new numbers (the gain
+iterations, the diagnostics' bisections) keep cvxpy Parameters. Each solve calls
+``progress(text)`` with what was solved, its status, certificate, bounds and elapsed time.
 """
 
 from __future__ import annotations
