@@ -3,19 +3,29 @@
 :func:`run_solver` runs one cvxpy solve and records every warning raised on the way (cvxpy's
 "Solution may be inaccurate", numpy RuntimeWarnings, …) as text, so it reaches the result's
 ``warnings`` instead of Python's warning machinery. :func:`solve_gain` is the one design
-routine shared by the state-feedback synthesis and the (dual) observer:
+routine shared by the state-feedback synthesis and the (dual) observer. A change of state
+basis is a congruence of every LMI and a scaling of the disturbance scales both norms, so
+neither changes the problem — only how well the solver's absolute tolerances and the
+strictness margins ε fit it:
 
-1. the first solve in the polytope's basis, or a common diagonal scaling of it when that
-   improves the conditioning figure (:func:`designer.lmi.polytope.row_col_norm_ratio`);
-2. a solver error is retried with the fallback solver;
-3. a solution that is inaccurate or fails the numpy LMI certificate is re-solved in the basis
-   in which its own ``X`` is the identity (``x = T X^{1/2} x̃``): the margins ε and the
-   solver's tolerances are then uniform over the state directions — the basis change is a
-   congruence of every LMI, so the problem is the same;
-4. optionally the gain stage: ``‖K‖`` minimized subject to the first stage's bounds relaxed
-   by ``(1 + δ)``, and/or a hard bound on ``‖K‖`` (convex-concave iterations).
+1. the first basis: the polytope's own, or a common diagonal scaling of it when that lowers
+   the conditioning figure (:func:`designer.lmi.polytope.row_col_norm_ratio`); for H2
+   criteria then the basis in which the closed-loop Gramian of the centre's LQR gain (on the
+   decay-shifted plant) is the identity, with the disturbance scaled to a level of 1; from
+   :data:`PRESOLVE_MIN_VERTICES` vertices on, the basis in which the solution ``X`` of the
+   centre vertex alone (a problem that many times smaller) is the identity;
+2. a solver error or an unproved infeasibility is retried in another basis, then with the
+   fallback solver;
+3. a solution whose numpy LMI certificate fails only in the blocks with constant terms is
+   rescaled (``X, Y → t X, t Y``: the same ``K``); one that still fails, whose ``X`` is badly
+   conditioned or whose level is far from 1 is re-solved in the basis in which its own ``X``
+   is the identity (:data:`RECENTER` times, kept only when better);
+4. optionally the gain stage: ``‖K‖`` minimized subject to the first stage's criteria relaxed
+   by ``(1 + δ)``, and/or a hard bound on ``‖K‖`` (:func:`_gain_stage`).
 
-Each solve calls ``progress(text)`` with what was solved and its elapsed time.
+One-shot problems are built with constants; problems re-solved with new numbers (the gain
+iterations, the diagnostics' bisections) keep cvxpy Parameters. Each solve calls
+``progress(text)`` with what was solved, its status, certificate, bounds and elapsed time.
 """
 
 from __future__ import annotations
@@ -52,6 +62,12 @@ SOLVER_TOLERANCES = {"CLARABEL": 1e-8, "SCS": 1e-6, "CVXOPT": 1e-8}
 MARGIN_FACTOR = 3.0
 #: Re-solves in the basis of the previous solution's X (step 3 above).
 RECENTER = 2
+#: When only the H∞/H2 blocks of a certificate fail (they have constant terms), these scalings
+#: of (X, Y) — the same K — are tried before re-solving.
+CERTIFICATE_SCALES = (1 + 1e-6, 1 + 1e-5, 1 + 1e-4, 1 + 1e-3)
+#: The centre vertex is solved first (for the solve basis) from this many vertices on; below,
+#: it would cost a large part of the full problem.
+PRESOLVE_MIN_VERTICES = 4
 #: Convex-concave iterations of the gain stage, and their relative stopping decrease.
 GAIN_ITERATIONS = 8
 GAIN_RTOL = 1e-3
@@ -292,12 +308,17 @@ def solve_gain(
     perf = objective.performance
 
     def attempt(T, slv, eps_, basis_name, *, c=1.0, gain=None, X0=None, mu_max=None, mu_ref=1.0, t0=None,
-                prob=None, stage=label, obj=objective, poly=polytope):
+                prob=None, stage=label, obj=objective, poly=polytope, reuse=False):
         obj_s = _scaled_objective(obj, c)
         t_build = time.perf_counter()
         if prob is None:
             sp = _wscaled(poly.transformed(T), c)
-            prob = SynthesisProblem.for_design(sp, region, obj_s, margin=eps_, gain=gain, gain_basis=T)
+            # one-shot problems are built with constants (faster to canonicalize); those that
+            # are re-solved with new numbers (the gain iterations) keep cvxpy Parameters
+            frozen = None if reuse else {"X0": None if X0 is None else X0 * c * c, "mu_max": mu_max,
+                                         "mu_ref": mu_ref, "t0": t0}
+            prob = SynthesisProblem.for_design(sp, region, obj_s, margin=eps_, gain=gain, gain_basis=T,
+                                               frozen=frozen)
         build = time.perf_counter() - t_build
         raw = prob.solve(region, obj_s, solver=slv, X0=None if X0 is None else X0 * c * c, mu_max=mu_max,
                          mu_ref=mu_ref, t0=t0, **(solver_options or {}))
@@ -311,10 +332,20 @@ def solve_gain(
             except np.linalg.LinAlgError:
                 Ks = None
             if Ks is not None and np.all(np.isfinite(Ks)):
+                cc = prob.certificate(Xs, Ks, region)
+                if not cc["ok"] and cc["x_min_eig"] > 0 and cc["region_max_eig"] < 0:
+                    # only the blocks with constant terms (B1, I) fail: they gain from a slightly
+                    # larger X (with Y = K X: the same K; the region LMIs are homogeneous)
+                    for t in CERTIFICATE_SCALES:
+                        cct = prob.certificate(t * Xs, Ks, region)
+                        if cct["ok"]:
+                            Xs, cc = t * Xs, cct
+                            cc["describe"] += f" (X scaled by {t:.6g} for the certificate)"
+                            break
                 att["Xs"], att["Ks"] = Xs, Ks
                 att["X"] = T @ Xs @ T.T / (c * c)
                 att["K"] = np.linalg.solve(T.T, Ks.T).T
-                att["cc"] = _unscaled_cc(prob.certificate(Xs, Ks, region), c)
+                att["cc"] = _unscaled_cc(cc, c)
         wall = raw["wall_time_s"] + build
         out.stages.append({"stage": stage, "solver": slv, "basis": basis_name, "disturbance_scale": c,
                            "status": raw["status"], "time_s": wall,
@@ -358,11 +389,11 @@ def solve_gain(
         # an H2 criterion has an attained optimum near the LQR's (an H∞-only optimum may be
         # reached only as ‖K‖ → ∞, far from any Riccati guess): the centre's LQR closed-loop
         # Gramian gives a first basis and disturbance scale, for free
-        guess = _riccati_guess(polytope.transformed(T0), objective)
+        guess = _riccati_guess(polytope.transformed(T0), objective, region)
         if guess is not None:
             c1 = 1.0 if guess[1] is None else 1.0 / guess[1]
             T1, name1 = T0 @ _sqrt_psd(guess[0], c1 * c1), "Riccati-normalized"
-    if presolve and len(polytope) > 1 and not gain_mode:
+    if presolve and len(polytope) >= PRESOLVE_MIN_VERTICES and not gain_mode:
         # the centre vertex alone (a problem len(polytope) times smaller) gives the solve basis
         # in which the polytope's X is close to the identity, and the disturbance scale (not
         # for H∞-only designs: their optimum may leave X nearly singular, the gain stage
@@ -436,15 +467,20 @@ def solve_gain(
     return out
 
 
-def _riccati_guess(poly, objective: Objective):
+def _riccati_guess(poly, objective: Objective, region=None):
     """``(X, level)``: a guess of the LMIs' ``X`` from the centre vertex — the closed-loop
-    Gramian of the LQR gain (z2 weights, else z∞; slightly regularized) — or None.
-
-    One Riccati equation and one Lyapunov equation (scipy), used only to choose the solve
-    basis of one-vertex problems, where no smaller LMI problem exists to ask."""
+    Gramian of the LQR gain (z2 weights, else z∞; slightly regularized; on ``A + α I`` or
+    ``A / ρ`` when the region bounds the decay rate, so that the guess decays as asked) — or
+    None. One Riccati equation and one Lyapunov equation (scipy), used only to choose the
+    first solve basis."""
     import scipy.linalg as sla
 
+    from dataclasses import replace as _replace
+
     v = poly.centre()
+    hp = None if region is None else region.piece("half_plane")
+    if hp is not None and hp.alpha > 0:
+        v = _replace(v, A=v.A + hp.alpha * np.eye(v.n) if poly.dt == 0 else v.A * math.exp(hp.alpha * poly.dt))
     if v.C2 is not None and objective.uses_h2:
         C, D = v.C2, v.D22
     else:
@@ -479,8 +515,15 @@ def _riccati_guess(poly, objective: Objective):
     X = 0.5 * (X + X.T)
     if not (np.all(np.isfinite(X)) and np.min(np.linalg.eigvalsh(X)) > 0):
         return None
-    Ccl = C + D @ K
-    level = float(np.sqrt(max(np.trace(Ccl @ X @ Ccl.T), 0.0)))
+    if objective.uses_hinf:  # the level the disturbance scale normalizes (as _level)
+        from designer.analysis.norms import hinf_norm, hinf_norm_discrete
+
+        w = poly.centre()
+        f = hinf_norm if poly.dt == 0 else hinf_norm_discrete
+        level = f(w.A + w.B2 @ K, w.B1, w.C1 + w.D12 @ K, w.D11)
+    else:
+        Ccl = C + D @ K
+        level = float(np.sqrt(max(np.trace(Ccl @ X @ Ccl.T), 0.0)))
     return X, (level if level > 0 and math.isfinite(level) else None)
 
 
@@ -657,7 +700,8 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
     it = 0
     for it in range(GAIN_ITERATIONS):
         att = attempt(T, base["solver"], base["margin"], "gain", gain="minimize", X0=X0, prob=prob,
-                      mu_ref=cur_norm ** 2, stage=f"{label} gain stage {it + 1}", obj=obj_min, c=c)
+                      mu_ref=cur_norm ** 2, stage=f"{label} gain stage {it + 1}", obj=obj_min, c=c,
+                      reuse=True)
         prob = att["prob"]
         if not within(att):
             break
@@ -675,7 +719,7 @@ def _gain_stage(out: GainSolution, base, polytope, region, objective: Objective,
         for k in range(3):
             att = attempt(T, base["solver"], base["margin"], "gain", gain="bound", X0=X0,
                           mu_max=bound * bound, mu_ref=bound * bound, prob=prob_b,
-                          stage=f"{label} gain bound {k + 1}", c=c)
+                          stage=f"{label} gain bound {k + 1}", c=c, reuse=True)
             prob_b = att["prob"]
             if "X" not in att or not att["cc"]["ok"]:
                 break
