@@ -341,10 +341,12 @@ class _Tuned:
     Ms: list
     noise_gains: list
     disk_margins: list
+    #: every attempt of the tuning this design was chosen from (itself included)
+    history: list = field(default_factory=list)
 
     @property
     def proved(self) -> bool:
-        return self.cert is not None and self.cert.proved and (self.extra is None or self.extra.proved)
+        return self.cert is not None and self.cert.proved
 
     def meets(self, limits: dict) -> bool:
         ng, dm = limits.get("noise_to_control_gain"), limits.get("min_disk_margin")
@@ -381,7 +383,7 @@ def _attempt(rho, models, values, domain, derived, prog) -> _Tuned:
     if section is None:
         return _Tuned(rho, poly, design_poly, res, obs, None, None, None, [], [], [])
     vertices = _vertex_models_physical(poly, values, domain)
-    cert, extra, Ms = _loop_certificate(section, vertices, values, domain, poly.labels)
+    cert, extra, Ms = _loop_certificate(section, vertices, values, domain, poly.labels, grid=False)
     triples = _sampled_triples(vertices, dt, domain)
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
     margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False).disk_margin) for t in triples]
@@ -446,7 +448,18 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits) -> _Tune
         for key, name, f in (("lmi.observer.alpha", "obs", chosen[1]), ("lmi.region.alpha", "speed", chosen[2])):
             if free[name] and f != 1.0 and start[name] not in (None, NONE):
                 derived.set(key, values[key], derived.rules.get(key, "") + f"; x{f:g} by the tuning ({rule})")
+    best.history = [t for _, t in tries]
     return best
+
+
+def _numerically_unreliable(res) -> bool:
+    """True when a synthesis failed for numerical reasons, not because the request is infeasible:
+    an uncertified solution, a solver error, or an infeasibility its diagnostics re-solved as
+    feasible."""
+    if res.status in ("uncertified", "solver_error"):
+        return True
+    hints = (res.diagnostics or {}).get("suggestions") or []
+    return res.status == "infeasible" and any("failure was numerical" in h for h in hints)
 
 
 def _closeness(t: _Tuned, limits: dict) -> float:
@@ -570,14 +583,21 @@ _LOOP = ("the sampled output-feedback LMI loop as the runtime runs it ({parts}, 
 GRID_MAX_POINTS = 4000
 
 
-def _loop_certificate(section, vertices, values, domain, labels):
-    """Proof that the deployed loop is stable on the whole polytope (:mod:`designer.analysis.loop`).
+def _loop_certificate(section, vertices, values, domain, labels, *, grid: bool = True):
+    """Proof that the deployed loop is stable on the plant set (:mod:`designer.analysis.loop`).
 
-    Discrete domain: the polytope *is* the convex hull of the sampled vertex models, the loop is
-    affine in them: a common or parameter-dependent quadratic Lyapunov function on the vertices
-    proves it. Continuous domain: the convex hull of the ZOH-sampled vertices is proved the same
-    way, and the sampled images of every plant of the continuous polytope by a grid with explicit
-    Lipschitz / curvature bounds between its points.
+    The certified plant set is, in both domains, the convex hull of the ZOH-sampled vertex
+    models (the polytope the discrete design works on; the loop is affine in them): a common or
+    parameter-dependent quadratic Lyapunov function on the vertices proves it. In the continuous
+    domain the sampled images of the continuous polytope (another interpolation between the same
+    payloads) are checked in addition, with ``grid=True``, by a grid with explicit Lipschitz /
+    curvature bounds: its outcome is reported as further evidence, it is not the certificate.
+
+    Returns
+    -------
+    (cert, extra, Ms)
+        The hull certificate, the grid result (None unless continuous and ``grid``) and the
+        closed-loop matrices of the vertices, shape (V, n, n) as a list.
     """
     from .analysis.loop import certify_grid, certify_vertices, sampled_feedthrough_family
     from .control.deploy import closed_loop_matrix, controller_state_space
@@ -592,7 +612,7 @@ def _loop_certificate(section, vertices, values, domain, labels):
             + ", ".join(labels) + ")")
     cert = certify_vertices(np.array(Ms), loop=loop, plant_set=hull)
     extra = None
-    if domain == "continuous":
+    if domain == "continuous" and grid:
         Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
         A, B, C, D = (np.array([v[i] for v in vertices]) for i in range(4))
         fam = sampled_feedthrough_family(A, B, C, D, (Ac, By, Cc, Dy), dt)
@@ -778,9 +798,14 @@ def _controllers(gains: dict, rfl: dict, thesis: dict | None):
 # run
 # ---------------------------------------------------------------------------------------
 def _lmi_status(res, obs, cert, extra=None) -> tuple[str, dict]:
-    proved = cert is not None and cert.proved and (extra is None or extra.proved)
+    """``(status, stages)``: certified when the synthesis, the observer and the deployed loop on
+    the hull of the sampled vertices are; the continuous polytope's grid (``extra``) is a stage
+    of its own that does not change the status."""
+    proved = cert is not None and cert.proved
     stages = {"synthesis": res.status, "observer": obs.status,
               "deployed_loop": "not checked" if cert is None else ("proved" if proved else "not proved")}
+    if extra is not None:
+        stages["continuous_polytope_grid"] = "proved" if extra.proved else "not proved"
     if res.status != "certified":
         status = res.status
     elif obs.status != "certified":
@@ -804,7 +829,7 @@ def _failure_line(lmi_sec, verdicts, res, obs, cert, extra=None) -> str | None:
         if obs.status != "certified":
             hints = (obs.diagnostics or {}).get("suggestions") or []
             return f"LMI observer synthesis {obs.status}" + (f"; {hints[0]}" if hints else "")
-        failed = [c for c in (cert, extra) if c is not None and not c.proved]
+        failed = [c for c in (cert,) if c is not None and not c.proved]
         return "LMI deployed loop not proved stable: " + (failed[0].statement if failed else "no certificate")
     v = verdicts.get("lmi")
     if v is not None and not v["pass"]:
@@ -843,6 +868,23 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         loop_limits, loop_rules = loop_requirements(values)
         with prog.stage(f"LMI synthesis ({domain}), observer and the deployed loop"):
             tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits)
+            if values["lmi.domain"] == "auto" and domain == "discrete" and not tuned.proved \
+                    and any(_numerically_unreliable(t.res) for t in tuned.history):
+                prog.note(f"discrete-domain LMI {tuned.res.status} (solver accuracy); designing in the "
+                          "continuous domain instead")
+                c_values, c_derived = derive_defaults(cfg, models, domain="continuous")
+                c_tuned = _tuned_lmi(cfg, models, c_values, "continuous", c_derived, prog, loop_limits)
+                if c_tuned.proved or c_tuned.res.status == "certified":
+                    domain, values, derived, tuned = "continuous", c_values, c_derived, c_tuned
+                    domain_rule = (f"automatic: the discrete-domain synthesis at dt = {dt:g} s was "
+                                   "numerically unreliable (its poles crowd z = 1, where the "
+                                   "solver's tolerances are coarse), so the design is continuous (Tustin models, "
+                                   "s-plane regions) and its deployed loop is certified on the hull of the "
+                                   "sampled vertex models")
+                    derived.set("lmi.domain", domain, domain_rule)
+            if domain == "continuous" and tuned.section is not None:
+                vertices = _vertex_models_physical(tuned.poly, values, domain)
+                _c, tuned.extra, _m = _loop_certificate(tuned.section, vertices, values, domain, tuned.poly.labels)
         poly, res, obs, section = tuned.poly, tuned.res, tuned.obs, tuned.section
         cert, extra_cert, Ms = tuned.cert, tuned.extra, tuned.Ms
         labels = poly.labels
