@@ -276,8 +276,12 @@ def _objective(values, poly):
     return Objective.from_spec(spec, has_h2=poly.has_h2, source="config: key 'lmi.objective'")
 
 
-def _lmi_design(models, values, domain, derived, prog):
-    """State feedback (with integrator) and observer; derived regions back off when infeasible."""
+def _lmi_design(models, values, domain, derived, prog, memo=None):
+    """State feedback (with integrator) and observer; derived regions back off when infeasible.
+
+    ``memo`` (a dict shared by the tuning's attempts) remembers the back-off of a region spec,
+    so that a spec already found infeasible is not diagnosed again."""
+    memo = {} if memo is None else memo
     from .lmi.regions import Region
     from .lmi.synthesis import synthesize_observer, synthesize_polytope
 
@@ -297,6 +301,11 @@ def _lmi_design(models, values, domain, derived, prog):
     out = {}
     for prefix in ("lmi.region", "lmi.observer"):
         spec = _region_spec(values, prefix)
+        key0 = (prefix, tuple(sorted(spec.items(), key=lambda kv: kv[0])))
+        if key0 in memo:
+            key, new, why, spec = memo[key0]
+            values[key] = new
+            derived.set(key, new, derived.rules[key] + f"; infeasible as derived, {why}")
         res = solve(prefix, spec)
         tried = 0
         while res.status == "infeasible" and tried < 3:
@@ -309,6 +318,7 @@ def _lmi_design(models, values, domain, derived, prog):
             spec = {**spec, piece: new}
             derived.set(key, new, derived.rules[key] + f"; infeasible as derived, {why}")
             values[key] = new
+            memo[key0] = (key, new, why, spec)
             res = solve(prefix, spec)
             tried += 1
         out[prefix] = res
@@ -372,13 +382,13 @@ def _noise_gains(section, triples, dt) -> list[float]:
     return out
 
 
-def _attempt(rho, models, values, domain, derived, prog) -> _Tuned:
+def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
 
     dt = values["controller.dt"]
     values["polytope.rho"] = rho
-    poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog)
+    poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog, memo)
     section = _deployed_section(poly, res, obs, values, domain)
     if section is None:
         return _Tuned(rho, poly, design_poly, res, obs, None, None, None, [], [], [])
@@ -391,15 +401,17 @@ def _attempt(rho, models, values, domain, derived, prog) -> _Tuned:
                   margins)
 
 
-def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits) -> _Tuned:
+def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_if_unreliable=False) -> _Tuned:
     """LMI design, observer and deployed-loop certificate, tuned where the config leaves it open.
 
     The steps of :data:`TUNING_STEPS` (restricted to the derived knobs: ``polytope.rho``,
     ``lmi.observer.alpha``, ``lmi.region.alpha``) are tried in order until the deployed loop is
     proved on the polytope and meets the loop requirements (noise-to-control gain, disk margin)
     on every vertex; the first such design is kept, else the proved design closest to its
-    limits, else the last one.
+    limits, else the last one. ``stop_if_unreliable`` ends the search after an attempt whose
+    synthesis failed numerically (:func:`_numerically_unreliable`; the caller changes domain).
     """
+    memo: dict = {}
     free = {"rho": not cfg.given("polytope.rho"), "obs": not cfg.given("lmi.observer.alpha"),
             "speed": not cfg.given("lmi.region.alpha")}
     start = {"rho": values["polytope.rho"], "obs": values["lmi.observer.alpha"],
@@ -420,8 +432,10 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits) -> _Tune
 
     for rho, fo, fs in steps:
         setup(rho, fo, fs)
-        t = _attempt(rho, models, values, domain, derived, prog)
+        t = _attempt(rho, models, values, domain, derived, prog, memo)
         tries.append(((rho, fo, fs), t))
+        if stop_if_unreliable and _numerically_unreliable(t.res):
+            break
         if tuning:
             a = t.summary()
             prog.note(f"rho {rho:g}, observer x{fo:g}, loop speed x{fs:g}: synthesis {a['status']}, deployed loop "
@@ -867,8 +881,10 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         dt = values["controller.dt"]
         loop_limits, loop_rules = loop_requirements(values)
         with prog.stage(f"LMI synthesis ({domain}), observer and the deployed loop"):
-            tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits)
-            if values["lmi.domain"] == "auto" and domain == "discrete" and not tuned.proved \
+            auto = values["lmi.domain"] == "auto"
+            tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits,
+                               stop_if_unreliable=auto and domain == "discrete")
+            if auto and domain == "discrete" and not tuned.proved \
                     and any(_numerically_unreliable(t.res) for t in tuned.history):
                 prog.note(f"discrete-domain LMI {tuned.res.status} (solver accuracy); designing in the "
                           "continuous domain instead")

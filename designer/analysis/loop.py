@@ -19,6 +19,13 @@ The loop is given by its closed-loop state matrices. Two kinds of families:
       ``GᵀP⁻¹G ⪰ G + Gᵀ − P``) and then, by a congruence with ``diag(I, G⁻¹)``,
       ``M(λ)ᵀ P(λ) M(λ) − P(λ) ≺ 0``.
 
+  (c) else a **partition** of the simplex: it is split along its longest edge (measured by
+      ``‖Mₐ − M_b‖_F``) into two sub-simplices, recursively, until each piece has a common
+      quadratic Lyapunov function of its own (:data:`PARTITION_MAX_PIECES` solves at most).
+      Every member of the family lies in a piece, and a piece's members are the convex
+      combinations of its vertex loops (M is affine in λ), so the pieces' verified forms prove
+      the whole simplex. A piece vertex with spectral radius ≥ 1 refutes the family.
+
 * **Not affine** — e.g. a continuous polytope sampled by ZOH, ``M(λ) = f(e^{A(λ) dt}, …)``.
   :func:`certify_grid` finds one quadratic form P on a barycentric grid of the simplex and
   covers the space between grid points with an explicit bound: if
@@ -73,6 +80,8 @@ VERIFY_MARGIN = 1e-9
 #: Points of the simplex grid used to look for an unstable member (refutation) and to check
 #: a proof against the spectral radius.
 CHECK_POINTS = 2000
+#: Largest number of common-quadratic solves the partition method (c) may spend.
+PARTITION_MAX_PIECES = 64
 _EPS = float(np.finfo(float).eps)
 
 
@@ -88,7 +97,8 @@ class LoopCertificate:
     proved : bool
         True only when the verified inequalities hold (see ``statement``).
     method : str
-        ``"common_quadratic"``, ``"parameter_dependent"``, ``"grid"`` (explicit bound),
+        ``"common_quadratic"``, ``"parameter_dependent"``, ``"partition"`` (one common form per
+        sub-simplex), ``"grid"`` (explicit bound),
         ``"refuted"`` (an unstable member was found) or ``"none"`` (neither proved nor refuted).
     statement : str
         One English sentence: which loop, which set of plants, what was proved and the numbers.
@@ -428,8 +438,8 @@ def parameter_dependent(M_vertices, *, loop: str = "the sampled closed loop", pl
 
 def certify_vertices(M_vertices, *, loop: str = "the sampled closed loop", plant_set: str | None = None,
                      solver: str = "CLARABEL", check_points: int = CHECK_POINTS) -> LoopCertificate:
-    """Prove Schur stability of ``M(λ) = Σ λᵢ Mᵢ`` for every λ in the simplex: (a), then (b);
-    if neither holds, look for an unstable member on a grid (refutation).
+    """Prove Schur stability of ``M(λ) = Σ λᵢ Mᵢ`` for every λ in the simplex: (a), then (b),
+    then (c) (module docstring); an unstable member found on a grid or at a piece vertex refutes.
 
     Parameters
     ----------
@@ -450,7 +460,7 @@ def certify_vertices(M_vertices, *, loop: str = "the sampled closed loop", plant
     -------
     LoopCertificate
     """
-    return _certify_affine(_vertices(M_vertices), loop, plant_set, solver, methods=("a", "b"),
+    return _certify_affine(_vertices(M_vertices), loop, plant_set, solver, methods=("a", "b", "c"),
                            check_points=check_points)
 
 
@@ -516,11 +526,72 @@ def _certify_affine(Ms, loop, plant_set, solver, *, methods, check_points=CHECK_
         else:
             attempts.append({"method": "parameter_dependent", "status": "infeasible or failed",
                              "detail": detail})
+    if "c" in methods:
+        part = _partition(Mt, solver, caught)
+        attempts.append({"method": "partition", "status": part["status"], "detail": part["detail"]})
+        if part["status"] == "refuted":
+            lam, rho = part["counterexample"]
+            return _refuted(base, lam, rho, attempts, caught, t0)
+        if part["status"] == "verified":
+            pieces = part["pieces"]
+            dec = max(p[2] for p in pieces)
+            lamP = min(p[1] for p in pieces)
+            stmt = (f"{loop} is Schur stable for every {plant_set}: the simplex of vertex weights is "
+                    f"covered by {len(pieces)} sub-simplices (longest-edge bisection), each with a common "
+                    f"quadratic Lyapunov function of its own{_basis_note(s)}: min eig(P) = {lamP:.3g}·‖P‖, "
+                    f"max eig(MᵀPM − P) = {dec:.3g}·‖P‖ < 0 at every piece vertex, verified in numpy "
+                    f"after the solve (M is affine in the weights, so each piece's form holds on the "
+                    f"piece).")
+            Ps = tuple(_unscale_P(p[0], s) for p in pieces)
+            return LoopCertificate(proved=True, method="partition", statement=_sentence(stmt),
+                                   min_eig_P=lamP, max_eig_decrease=dec,
+                                   P=tuple(P / np.linalg.norm(P, 2) for P in Ps), attempts=tuple(attempts),
+                                   warnings=tuple(caught), solve_time_s=time.perf_counter() - t0,
+                                   grid={"pieces": [p[3].tolist() for p in pieces]}, **base)
     tried = " and ".join(a["method"].replace("_", " ") + f" ({a['status']})" for a in attempts)
     stmt = (f"Schur stability of {loop} for every {plant_set} was not proved: {tried}; no unstable "
             f"member on a grid of {n_chk} points (largest spectral radius {rho_chk:.6g}).")
     return LoopCertificate(proved=False, method="none", statement=_sentence(stmt), attempts=tuple(attempts),
                            warnings=tuple(caught), solve_time_s=time.perf_counter() - t0, **base)
+
+
+def _partition(Ms: np.ndarray, solver: str, caught: list, max_pieces: int = PARTITION_MAX_PIECES) -> dict:
+    """Method (c): longest-edge bisection of the weight simplex until every piece has a verified
+    common quadratic form.
+
+    Returns ``{"status": "verified" | "refuted" | "not verified", "detail", "pieces":
+    [(P, min_eig_rel, max_decrease_rel, weights (k, v))], "counterexample": (λ, ρ)}``.
+    """
+    v = Ms.shape[0]
+    queue = [np.eye(v)]
+    done: list = []
+    solves = 0
+    while queue:
+        W = queue.pop(0)
+        Mp = np.tensordot(W, Ms, axes=(1, 0))
+        if solves >= max_pieces:
+            return {"status": "not verified", "pieces": done,
+                    "detail": f"{solves} pieces solved, {len(queue) + 1} still open (budget {max_pieces})"}
+        solves += 1
+        P, _status, _detail = _cqlf_candidate(Mp, None, solver, caught)
+        if P is not None:
+            ok, lamP, dec, _ = _verify_cqlf(Mp, P)
+            if ok:
+                done.append((P, lamP, dec, W))
+                continue
+        if v == 1:
+            return {"status": "not verified", "pieces": done, "detail": "a single vertex without a form"}
+        d = [(np.linalg.norm(Mp[a] - Mp[b]), a, b) for a, b in combinations(range(W.shape[0]), 2)]
+        _, a, b = max(d)
+        mid = 0.5 * (W[a] + W[b])
+        rho = float(np.max(np.abs(np.linalg.eigvals(np.tensordot(mid, Ms, axes=(0, 0))))))
+        if rho >= 1.0:
+            return {"status": "refuted", "pieces": done, "counterexample": (mid, rho),
+                    "detail": f"the member at weights {np.round(mid, 6).tolist()} has spectral radius {rho:.6g}"}
+        Wa, Wb = W.copy(), W.copy()
+        Wa[a], Wb[b] = mid, mid
+        queue += [Wa, Wb]
+    return {"status": "verified", "pieces": done, "detail": f"{len(done)} pieces, {solves} solves"}
 
 
 def _refuted(base, lam, rho, attempts, caught, t0) -> LoopCertificate:
