@@ -164,9 +164,17 @@ def _welch(u: np.ndarray, y: np.ndarray) -> dict:
     _, coh = signal.coherence(u, y, fs=fs, nperseg=256)
     keep = f > 0
     g = puy[keep] / puu[keep]
-    return {"w": (2 * np.pi * f[keep]).tolist(), "mag_db": (20 * np.log10(np.abs(g))).tolist(),
+    mag_db = 20 * np.log10(np.abs(g))
+    # two-sigma random error of |G| (Bendat & Piersol, eq. 9.90): sqrt(1 - γ²) / (|γ| sqrt(2 n_d))
+    n_d = 1 + (u.size - 256) // 128
+    gam = np.sqrt(np.clip(coh[keep], 1e-6, 1.0))
+    eps = 2.0 * np.sqrt(1.0 - gam**2) / (gam * np.sqrt(2.0 * n_d))
+    return {"w": (2 * np.pi * f[keep]).tolist(), "mag_db": mag_db.tolist(),
             "phase_deg": np.degrees(np.unwrap(np.angle(g))).tolist(),
-            "coherence": coh[keep].tolist(), "method": "Welch, Hann 256, 50 % overlap"}
+            "coherence": coh[keep].tolist(),
+            "mag_db_lo": (mag_db + 20 * np.log10(np.maximum(1.0 - eps, 1e-3))).tolist(),
+            "mag_db_hi": (mag_db + 20 * np.log10(1.0 + eps)).tolist(),
+            "method": "Welch, Hann 256, 50 % overlap"}
 
 
 def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:

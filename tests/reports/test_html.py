@@ -291,6 +291,7 @@ def test_summary_badges_follow_the_artifacts(full, stub_drawing):
     assert 'class="badge bad">verdict RFL: FAIL<' in summary
     # a legacy verdict (diverged runs only) keeps the old badge
     full["synthesis"]["status"] = "certified"
+    full["gains"]["lmi"]["status"] = "certified"  # gains.lmi.status is read first
     full["validation"]["verdict"] = {c: {"ok": True, "runs": 14, "diverged": 0}
                                      for c in ("LMI", "RFL")}
     full["validation"]["metrics"][3]["diverged"] = True
@@ -575,6 +576,10 @@ def test_units_come_from_the_configuration_never_invented(full):
     assert "u [V]" in doc and "y [deg]" in doc
     del full["gains"]["provenance"]["config"]["units.input"]
     del full["gains"]["provenance"]["config"]["units.output"]
+    # every other place a unit may be stored (reports.data.units) removed as well
+    for doc_ in (full["gains"], full["validation"], full["models"]):
+        doc_.pop("units", None)
+    full["gains"].get("plant_basis", {}).pop("units", None)
     doc = build_report(full)
     assert "[deg]" not in _section(doc, "validation") and "u [V]" not in doc
 
