@@ -793,6 +793,21 @@ def _scenarios_and_limits(cfg, values, derived, models, sigma, srule, wbw, brule
     return scenarios, limits, rules
 
 
+def requirement_rows(limits: dict, rules: dict) -> list[dict]:
+    """``validation.requirements``: one ``{requirement, scenario, limit, sense, rule}`` per limit;
+    ``scenario`` is None for the loop requirements (every vertex of the deployed loop), ``limit``
+    None for a requirement switched off, ``sense`` "max" (value <= limit) or "min"."""
+    rows = []
+    for sc, reqs in limits["scenarios"].items():
+        for name, lim in reqs.items():
+            rows.append({"requirement": name, "scenario": sc, "limit": lim, "sense": "max",
+                         "rule": rules["scenarios"][sc].get(name, "")})
+    for name, lim in limits["loop"].items():
+        rows.append({"requirement": name, "scenario": None, "limit": lim,
+                     "sense": "min" if name.startswith("min_") else "max", "rule": rules["loop"].get(name, "")})
+    return rows
+
+
 def _controllers(gains: dict, rfl: dict, thesis: dict | None):
     """(name, kind, gains document, description) of every controller to validate."""
     out = []
@@ -941,7 +956,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                                                        "scenario": "design", "plant": "all", "value": math.nan,
                                                        "limit": math.nan, "ratio": math.inf}],
                            "worst": None, "checked": 0}
-    validation["requirements"] = {"limits": limits, "rules": limit_rules}
+    validation["requirements"] = requirement_rows(limits, limit_rules)
     validation["robustness"] = {"lmi": rob_rows} if rob_rows else {}
     validation["frequency"] = {"lmi": curves} if curves else {}
     validation["z_poles"] = {"lmi": zpoles} if zpoles else {}
@@ -996,7 +1011,7 @@ def _units(values) -> dict:
 
 
 def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, extra, rfl):
-    proved = cert is not None and cert.proved and (extra is None or extra.proved)
+    proved = cert is not None and cert.proved  # the same rule as _lmi_status: one truth
     lmi = {"status": status, "domain": domain, "stages": stages, "bounds": dict(res.bounds),
            "controller": section,
            "design": {"K": None if res.K is None else np.asarray(res.K).tolist(),
@@ -1200,7 +1215,7 @@ def run_sweep(cfg: DesignConfig, params, *, progress: _Progress | None = None) -
     ok = [i for i, p in enumerate(points) if p["ok"]]
     rec = min(ok, key=lambda i: (points[i]["worst"].get("settling_time_s") or math.inf,
                                  points[i]["worst"].get("control_tv") or math.inf)) if ok else None
-    doc = {"params": keys, "points": points, "recommended": rec, "baseline": 0,
+    doc = {"params": {k: [float(x) for x in v] for k, v in params}, "points": points, "recommended": rec, "baseline": 0,
            "rule": "recommended: the certified, passing point with the shortest worst-case settling time "
                    "(ties: least control total variation)",
            "warnings": list(dict.fromkeys(found + list(base.warnings)))}

@@ -647,12 +647,13 @@ def point_passed(p: Mapping) -> bool | None:
 
 
 def chosen_index(sweep: Mapping | None, gains: Mapping | None = None) -> int | None:
-    """Index of the chosen design: ``sweep.chosen`` / ``sweep.selected`` (index or params),
+    """Index of the chosen design: ``sweep.chosen`` / ``sweep.selected`` / ``sweep.baseline``
+    (the configuration's own point, as ``designer sweep`` writes it; index or params),
     a point with ``chosen``/``selected`` true, or the point whose params equal the config
     values in ``gains.provenance.config``."""
     s = d(sweep)
     pts = sweep_points(s)
-    for key in ("chosen", "selected", "chosen_index"):
+    for key in ("chosen", "selected", "chosen_index", "baseline"):
         v = s.get(key)
         if isinstance(v, bool):
             continue

@@ -69,7 +69,9 @@ def test_every_derived_value_has_its_rule(design_dir):
         assert key in d and d[key]["rule"], key
     # set in the config, so not derived: the thesis's experiment and the platform's limits
     assert "controller.dt" not in d and "controller.u_max" not in d
-    assert v["requirements"]["rules"]["scenarios"]["step_disturbance"]["settling_time_s"] == "set in the config"
+    (row,) = [r for r in v["requirements"]
+              if r["scenario"] == "step_disturbance" and r["requirement"] == "settling_time_s"]
+    assert row["rule"] == "set in the config" and row["limit"] == 2.0
 
 
 def test_validation_covers_every_plant_and_names_failures(design_dir):

@@ -243,10 +243,11 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
         plants.append({"label": f"interior {j + 1}", "kind": "interior",
                        "weights": rng.dirichlet(np.ones(3)).tolist()})
     scenarios = [
-        {"name": "step", "kind": "step", "amplitude_deg": 5.0, "frequency_hz": None,
-         "noise_std": 0.05, "duration_s": dur, "onset_s": 1.0},
-        {"name": "sine", "kind": "sine", "amplitude_deg": 5.0, "frequency_hz": 0.055,
-         "noise_std": 0.05, "duration_s": dur},
+        {"name": "step", "kind": "step", "channel": "output", "amplitude": 5.0,
+         "amplitude_deg": 5.0, "frequency_hz": None, "noise_std": 0.05, "duration_s": dur,
+         "onset_s": 1.0},
+        {"name": "sine", "kind": "sine", "channel": "output", "amplitude": 5.0,
+         "amplitude_deg": 5.0, "frequency_hz": 0.055, "noise_std": 0.05, "duration_s": dur},
     ]
     controllers = [{"name": "LMI", "kind": "lmi", "description": "LMI state feedback + observer"},
                    {"name": "RFL", "kind": "rfl",
@@ -270,6 +271,11 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                 metrics.append({
                     "controller": c["name"], "scenario": s["name"], "plant": p["label"],
                     "rejection_time_s": float(4.6 * tau[c["name"]] * k),
+                    "settling_time_s": float(4.6 * tau[c["name"]] * k),
+                    "final_error": float(abs(e[-1])),
+                    "peak_error": float(np.max(np.abs(e if s["kind"] == "step" else e[t > 5]))),
+                    "saturated_fraction": float(np.mean(np.abs(u) >= 10.0)),
+                    "oscillation": False,
                     "overshoot_percent": float(2.0 * rng.random()),
                     "error_amplitude": float(np.max(np.abs(e[t > 5]))),
                     "rms_error": float(np.sqrt(np.mean(e ** 2))),
@@ -283,7 +289,7 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                                "u": u.tolist(), "d": d.tolist()})
     for m in metrics:  # the failure the verdict below reports
         if (m["controller"], m["scenario"], m["plant"]) == ("RFL", "step", "interior 2"):
-            m["rejection_time_s"] = 2.71
+            m["rejection_time_s"] = m["settling_time_s"] = 2.71
     summary = []
     for s in scenarios:
         for c in controllers:
@@ -311,7 +317,7 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                                     "discretization": "taylor"},
                        "b0_source": "C A^2 B of the no-payload model"},
         "verdict": _verdict(plants, scenarios),
-        "requirements": [dict(r) for r in REQUIREMENTS],
+        "requirements": [{"sense": "max", **r} for r in REQUIREMENTS],
         **_loops(models, plants),
         "derived": dict(DERIVED),
         "warnings": ["RFL: observer gain L below the estimated drift-derivative bound"],
@@ -509,7 +515,7 @@ def sweep_artifact() -> dict:
             if alpha >= 3.0:
                 points.append({"params": params, "status": "infeasible",
                                "bounds": {"hinf": None, "h2": None}, "verdict": None,
-                               "worst": None})
+                               "worst": None, "ok": False})
                 continue
             hinf = 0.02 * (1 + alpha) ** 1.5 / wgt ** 0.2
             tv = 300.0 * (1 + alpha) ** 2 * (1 + 0.2 / wgt)
@@ -518,12 +524,15 @@ def sweep_artifact() -> dict:
             ok = rej <= 6.0 and tv <= 3000.0
             points.append({"params": params, "status": "certified",
                            "bounds": {"hinf": hinf, "h2": 3.1 * hinf},
-                           "verdict": {"LMI": {"pass": ok}, "RFL": {"pass": True}},
+                           "verdict": {"LMI": ok, "RFL": True},
                            "worst": {"control_tv": tv, "rejection_time_s": rej,
-                                     "noise_to_control_gain": noise}})
+                                     "noise_to_control_gain": noise}, "ok": ok})
+    chosen = next(i for i, p in enumerate(points) if p["params"] == {
+        "lmi.region.alpha": 0.5, "lmi.objective.hinf_weight": 1.0})
     return {"schema_version": 2, "params": {"lmi.region.alpha": list(SWEEP_ALPHA),
                                             "lmi.objective.hinf_weight": list(SWEEP_WEIGHT)},
-            "points": points, "warnings": []}
+            "points": points, "recommended": chosen, "baseline": chosen,
+            "rule": "the configuration's point", "warnings": []}
 
 
 def gains_v2(art: dict) -> dict:
