@@ -286,6 +286,17 @@ def derive_defaults(cfg: DesignConfig, models, *, domain: str = "discrete") -> t
         alpha_why = (f"0.8 x the decay rate {_fmt(light_decay)} 1/s of the slowest structural resonance "
                      f"(below the target speed {_fmt(target)}: the region does not force its active damping; "
                      "the H2/Hinf objective sets the actual speed)")
+    # a settling time the user requires sets a floor on the decay rate: a dominant pole at
+    # -alpha leaves the 2 % band after ln(50)/alpha
+    settle = [float(r["settling_time_s"]) for r in (cfg.requirements or {}).values()
+              if isinstance(r, dict) and isinstance(r.get("settling_time_s"), (int, float))
+              and not isinstance(r.get("settling_time_s"), bool) and r["settling_time_s"] > 0]
+    if settle:
+        a_req = math.log(50.0) / min(settle)
+        if a_req > alpha:
+            alpha = a_req
+            alpha_why = (f"ln(50) / {_fmt(min(settle))} s = {_fmt(a_req)} 1/s: the settling time required in "
+                         f"[requirements] (faster than the plant-derived {alpha_why})")
     light = structural
     zmin = min((z for _, z in light), default=None)
     zeta = 0.5 if zmin is None else min(0.5, 0.8 * zmin)

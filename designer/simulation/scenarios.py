@@ -129,10 +129,24 @@ def _decimated(x, n_max=MAX_TRACE_POINTS):
     return x[..., ::step]
 
 
-def _rows(sc: Scenario, resp, u_min: float, u_max: float) -> list[dict]:
+#: Metrics of a step taken from the noise-free run: they describe the deterministic response
+#: (a single noise sample outside the band must not count as "not settled"); the noise is judged
+#: by ``noise_gain`` / the loop's noise-to-control gain.
+NOISE_FREE_KEYS = ("settling_time_s", "overshoot_percent")
+
+
+def _rows(sc: Scenario, resp, u_min: float, u_max: float, clean=None) -> list[dict]:
+    """Metric rows of one scenario, one per plant; ``clean`` is the noise-free run of a step
+    (see :data:`NOISE_FREE_KEYS`)."""
     scale = abs(sc.amplitude) if sc.channel in ("output", "reference") else None
     m = run_metrics(resp.t, resp.e, resp.u, kind=sc.kind, onset_s=sc.onset_s, scale=scale,
                     u_min=u_min, u_max=u_max, noise_std=sc.noise_std, frequency_hz=sc.frequency_hz)
+    if clean is not None:
+        mc = run_metrics(clean.t, clean.e, clean.u, kind=sc.kind, onset_s=sc.onset_s, scale=scale,
+                         u_min=u_min, u_max=u_max, noise_std=0.0, frequency_hz=sc.frequency_hz)
+        for k in NOISE_FREE_KEYS:
+            if k in mc:
+                m[k] = mc[k]
     S = resp.e.shape[0]
     rows = []
     for s in range(S):
@@ -198,7 +212,11 @@ def run_validation_suite(plants: PlantSet, controllers, scenarios, *, seed: int 
             resp = simulate_lti_batch(plants.arrays, doc, kind=kind, dt=dt, t_final=d.size * dt,
                                       noise_std=sc.noise_std, seed=seed,
                                       **{kw[sc.channel]: d})
-            rows = _rows(sc, resp, u_min, u_max)
+            clean = None
+            if sc.kind == "step" and sc.noise_std > 0:
+                clean = simulate_lti_batch(plants.arrays, doc, kind=kind, dt=dt, t_final=d.size * dt,
+                                           noise_std=0.0, seed=seed, **{kw[sc.channel]: d})
+            rows = _rows(sc, resp, u_min, u_max, clean)
             for lab, row in zip(plants.labels, rows, strict=True):
                 metrics.append({"controller": name, "scenario": sc.name, "plant": lab, **row})
                 rows_c.append({"scenario": sc.name, "plant": lab, **row})
