@@ -403,6 +403,13 @@ def derive_scenarios(values: dict, facts: list[PlantFacts], *, sigma_cl: float, 
     w_sine = 0.3 * omega_bw
     f_hz = w_sine / (2 * math.pi)
     dur_sine = onset + max(6.0 / f_hz, 12.0 / sigma)
+    # cancelling an output sine d at w takes |u| ~ |d| / |G(jw)|: keep it within half the headroom
+    g_sine = min(float(f.gain(np.array([w_sine]))[0]) for f in facts)
+    sine_amp, sine_note = y_amp, ""
+    if 0.5 * headroom * g_sine < y_amp:
+        sine_amp = 0.5 * headroom * g_sine
+        sine_note = (f", reduced to half the actuator headroom x the smallest gain |G(jw)| = {g_sine:.4g} at the "
+                     f"sine's frequency (cancelling it takes |u| ~ amplitude / |G|)")
     note = ""
     cap = max_samples * dt
     if dur > cap or dur_sine > cap:
@@ -416,14 +423,14 @@ def derive_scenarios(values: dict, facts: list[PlantFacts], *, sigma_cl: float, 
          "duration_s": float(dur), "onset_s": float(onset)},
         {"name": "load_step", "kind": "step", "channel": "input", "amplitude": float(load),
          "duration_s": float(dur), "onset_s": float(onset)},
-        {"name": "output_sine", "kind": "sine", "channel": "output", "amplitude": float(y_amp),
+        {"name": "output_sine", "kind": "sine", "channel": "output", "amplitude": float(sine_amp),
          "frequency_hz": float(f_hz), "duration_s": float(dur_sine), "onset_s": 0.0},
     )
     rules = {
         "output_step": f"output step of {y_rule}; {timing}",
         "load_step": f"input (load) step of 20 % of the actuator headroom {headroom:.4g} around u0; {timing}",
-        "output_sine": (f"output sine of the output-step amplitude at 0.3 x the closed-loop bandwidth "
-                        f"{omega_bw:.4g} rad/s ({bw_rule}); 6 periods or 12/sigma"),
+        "output_sine": (f"output sine of the output-step amplitude{sine_note}, at 0.3 x the closed-loop "
+                        f"bandwidth {omega_bw:.4g} rad/s ({bw_rule}); 6 periods or 12/sigma"),
     }
     return scenarios, rules
 

@@ -16,15 +16,25 @@ def test_readme_config_reference_is_generated_from_the_code():
     assert text[start:end].strip() == reference_markdown().strip()
 
 
-def test_example_config_carries_the_thesis_numbers():
+def test_example_config_carries_the_thesis_experiment_and_derives_the_design():
     cfg = load_config(example_config_path())
     assert len(cfg.recordings) == 3
-    assert cfg.get("lmi.region.alpha") == 10.0 and cfg.get("lmi.region.disk_radius") == 200.0
-    assert cfg.get("lmi.region.min_damping") == 0.707  # thesis section 5.6 ("3 pi/4")
     assert cfg.get("controller.dt") == 0.01  # 100 Hz sensor rate, thesis Table 5.3
-    assert cfg.get("rfl.compare_thesis") is True and cfg.get("lmi.domain") == "continuous"
+    assert cfg.get("rfl.compare_thesis") is True
     assert [s["name"] for s in cfg.scenarios] == ["step_disturbance", "sine_disturbance"]
     assert cfg.scenarios[1]["frequency_hz"] == 0.055  # thesis Figure 5.9
+    # the design itself is derived from the identified plant, not copied from the thesis
+    for key in ("lmi.region.alpha", "lmi.region.disk_radius", "lmi.region.min_damping", "rfl.poles"):
+        assert cfg.get(key) is None, key
+    assert all(e.path.is_file() and e.validation.is_file() for e in cfg.recordings)
+
+
+def test_thesis_config_carries_the_thesis_numbers():
+    cfg = load_config(example_config_path().with_name("thesis.toml"))
+    assert cfg.get("lmi.region.alpha") == 10.0 and cfg.get("lmi.region.disk_radius") == 200.0
+    assert cfg.get("lmi.region.min_damping") == 0.707  # thesis section 5.6 ("3 pi/4")
+    assert cfg.get("lmi.domain") == "continuous" and cfg.get("lmi.integral_action") is False
+    assert list(cfg.get("rfl.poles")) == [-8.0, -10.0, -12.0]  # thesis section 5.7.2
     assert all(e.path.is_file() and e.validation.is_file() for e in cfg.recordings)
 
 

@@ -230,8 +230,9 @@ def test_plant_file_with_dt_through_the_cli(tmp_path):
     del spec["region"]
     path = tmp_path / "PLANT.json"
     path.write_text(json.dumps(spec))
-    assert cli.main(["synthesize", str(path), "--out", str(tmp_path)]) == 0
-    doc = read_artifact(tmp_path / "synthesis.json", "synthesis")
+    out = tmp_path / "out"  # a run folder holds only what designer wrote (PLANT.json stays outside)
+    assert cli.main(["synthesize", str(path), "--out", str(out)]) == 0
+    doc = read_artifact(out / "synthesis.json", "synthesis")
     assert doc["domain"] == "discrete" and doc["dt"] == 0.1 and doc["status"] == "certified"
     np.testing.assert_allclose(doc["bounds"]["h2"], riccati_h2_discrete(*_args(p)), rtol=RICCATI_RTOL)
     assert doc["lmi_region"]["plane"] == "z" and "poles_s" in doc["vertices"][0]
