@@ -293,10 +293,16 @@ def _lmi_design(models, values, domain, derived, prog, memo=None):
 
     def solve(prefix, spec):
         region = Region.from_spec(spec, source=f"config: key '{prefix}'")
-        if prefix == "lmi.region":
-            return synthesize_polytope(design_poly, region=region, objective=objective, solver=solver,
-                                       progress=prog.note, key_prefix=prefix, objective_prefix="lmi.objective")
-        return synthesize_observer(poly, region=region, solver=solver, progress=prog.note, key_prefix=prefix)
+        try:
+            if prefix == "lmi.region":
+                return synthesize_polytope(design_poly, region=region, objective=objective, solver=solver,
+                                           progress=prog.note, key_prefix=prefix, objective_prefix="lmi.objective")
+            return synthesize_observer(poly, region=region, solver=solver, progress=prog.note, key_prefix=prefix)
+        except ConfigError as e:  # e.g. a region whose z-plane image is empty: name the config key
+            if f"'{prefix}" in str(e):
+                raise
+            msg = str(e).removeprefix("region: ")
+            raise ConfigError(f"config: key '{prefix}' ({domain} domain): {msg}") from e
 
     out = {}
     for prefix in ("lmi.region", "lmi.observer"):
@@ -408,7 +414,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
     ``lmi.observer.alpha``, ``lmi.region.alpha``) are tried in order until the deployed loop is
     proved on the polytope and meets the loop requirements (noise-to-control gain, disk margin)
     on every vertex; the first such design is kept, else the proved design closest to its
-    limits, else the last one. ``stop_if_unreliable`` ends the search after an attempt whose
+    limits, else the certified synthesis whose deployed loop has the smallest vertex spectral
+    radius, else the first attempt. ``stop_if_unreliable`` ends the search after an attempt whose
     synthesis failed numerically (:func:`_numerically_unreliable`; the caller changes domain).
     """
     memo: dict = {}
@@ -447,7 +454,9 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
         if t.meets(loop_limits) or t.section is None:
             break  # met, or no controller at all: the effort weight does not change the region's feasibility
     chosen, best = next((x for x in tries if x[1].meets(loop_limits)), None) or max(
-        (x for x in tries if x[1].proved), key=lambda x: _closeness(x[1], loop_limits), default=tries[-1])
+        (x for x in tries if x[1].proved), key=lambda x: _closeness(x[1], loop_limits), default=None) or min(
+        (x for x in tries if x[1].res.status == "certified" and x[1].cert is not None),
+        key=lambda x: max(x[1].cert.vertex_spectral_radius, default=math.inf), default=tries[0])
     setup(*chosen)
     if tuning:
         tried = "; ".join(f"({r:g}, {a:g}, {b:g}): " + ("meets" if t.meets(loop_limits) else "proved" if t.proved

@@ -96,6 +96,10 @@ def _fmt(v) -> str:
     return f"{v:g}"
 
 
+#: Relative distance of a suggested value from the feasibility boundary, on its feasible side.
+SUGGESTION_MARGIN = 0.1
+
+
 def _relax_piece(feasible, poly, region, obj, piece, rel):
     """Boundary value of ``rel`` (feasible end of a bisection) and a verified rounded value."""
     v0 = piece.value(rel.attr)
@@ -135,8 +139,9 @@ def _relax_piece(feasible, poly, region, obj, piece, rel):
             good = mid
         else:
             bad = mid
-    # round towards the larger region, then verify (step further if needed)
-    sug = round_safe(good, d)
+    # 10 % inside the feasible side of the boundary (a design on the boundary itself is as
+    # ill-conditioned as the solver's tolerance), rounded towards the larger region, verified
+    sug = round_safe(good + d * SUGGESTION_MARGIN * max(abs(good), 1e-3 * max(abs(v0), 1.0)), d)
     for _ in range(4):
         if rel.lower is not None and sug < rel.lower:
             sug = rel.lower
