@@ -9,36 +9,36 @@ bundled stabilized-platform example sets the thesis's numbers in its own config.
 The rules, in one place (each one is also the ``rule`` text written to ``validation.json``
 ``derived``):
 
-* **time scales** — ``omega_ol``: the open-loop speed, the median over the payloads of the
-  smallest natural frequency of the stable, non-integrating poles, ignoring poles beyond the
-  recording's Nyquist band; an unstable pole p sets a floor ``|p|``.
-* **closed-loop decay** ``alpha`` — ``2 omega_ol`` (a closed loop about twice as fast as the
-  plant), raised to ``1.5 max p_unstable`` for unstable plants, and capped by the sampling
-  (``alpha dt <= 0.2``), by the dead time (``alpha tau <= 0.25``), and by right-half-plane
-  zeros (``alpha <= 0.25 z``; Tustin's image of a sample delay at 2/dt excepted, it is covered by
-  the dead-time and sampling caps).
-* **lightly damped modes** (damping < 0.2) faster than the closed loop keep at least their own
-  damping: ``min_damping = min(0.5, 0.8 zeta_min)`` and ``alpha`` is capped at
-  ``0.8 zeta omega`` of such a mode unless that would make it slower than the open loop.
-* **disk radius** ``max(10 alpha, 1.5 omega_max)`` (room for the plant's own fast poles), capped
-  at ``0.8 pi / dt`` for continuous designs.
-* **observer** — twice the controller's decay (the estimate settles before the state feedback
-  acts on it), same damping, twice the radius.
-* **RFL** poles ``-alpha x [1, 1.25, 1.5]`` (the first r), chain-fit band ``[omega_ol/10,
-  min(10 alpha, 0.5 pi/dt)]``, HOSM Lipschitz constant ``|b0| u_half (2 alpha)^2``: a disturbance
-  of the actuator's size varying at twice the closed-loop rate.
-* **signals** — actuator limits: the recorded input range; operating point: the models'
-  equilibrium at the mean recorded input; sensor range: recorded range widened by 10 spans on each
-  side; normalization: half the actuator range and half the recorded output span; noise: the ARX
-  residual standard deviation.
-* **scenarios** — an output step and a load (input) step, each 20 % of the headroom the actuator
-  has around the operating point (the output step converted with the plant's DC gain), and a sine
-  output disturbance at ``alpha / 5`` rad/s; quiet start of ``max(5 dt, 2/alpha)``; durations of
-  ``12 / alpha`` after the onset (sine: 6 periods).
-* **requirements** — settling within ``2 ln(1/band) / alpha_eff`` (twice what the slowest
-  region pole implies), final error below the band, sine error below half its amplitude,
-  saturation at most 10 % of the samples, disk margin at least 0.25, noise-to-control gain at
-  most ``0.05 u_half / noise_std``.
+* **signals** — actuator limits: the recorded input range; operating point: the median over the
+  recordings of the identified equilibrium; sensor range: the recorded range widened by 10 spans
+  on each side; normalization: half the actuator range and half the recorded output span;
+  noise: the median ARX residual standard deviation.
+* **target loop speed** — half the *actuator-authority bandwidth*: the highest frequency at
+  which ``|G(jw)| x headroom`` still cancels an output disturbance of the validation size on
+  every payload (Skogestad & Postlethwaite, sec. 5.11); raised to 1.5 x an unstable pole;
+  capped by the sampling (``0.2/dt``), the dead time (``0.25/tau``), a right-half-plane zero
+  (``0.25 z``) and at half of every lightly damped mode (damping < 0.2) above it (a structural
+  resonance: the loop stays below it).
+* **region** — decay ``alpha`` = the target speed, or ``0.8 zeta w`` of the slowest structural
+  resonance when that is smaller (the region does not force its active damping), raised to
+  ``ln(50)/T`` when ``[requirements]`` asks for a settling time T; ``min_damping = min(0.5,
+  0.8 zeta_min)``; disk radius ``max(10 x target, 1.5 x fastest pole)`` capped at ``0.8 pi/dt``
+  (continuous domain; none in the discrete domain).
+* **observer** — twice the target speed (at most ``0.3/dt``), the controller's damping.
+* **tuning** (pipeline) — effort weight, observer and loop speed factors tried in order until the
+  deployed loop is proved and the loop requirements hold; an infeasible derived region backs
+  off to 0.8 x the largest feasible value the diagnostics verify.
+* **RFL** poles ``-target x [1, 1.25, 1.5]`` (the first r), chain-fit band ``[target/5,
+  5 x target]``, HOSM Lipschitz constant ``|b0| u_half (2 alpha)^2``.
+* **scenarios** (after the synthesis, from the deployed loop's slowest decay sigma and its
+  bandwidth) — an output step of the disturbance size (20 % of the headroom times the smallest
+  DC gain, at most 20 % of the recorded output span), a load step of 20 % of the headroom, an
+  output sine at 0.3 x the closed-loop bandwidth (amplitude at most half the headroom times
+  ``|G|`` there); quiet start ``max(10 dt, 2/sigma)``, runs of ``12/sigma``.
+* **requirements** — settling within ``2 ln(50)/alpha_eff``, final error below the 2 % band,
+  sine peak error below half its amplitude, saturation at most 10 % of the samples; for the loop
+  a disk margin of at least 0.25 and a noise-to-control gain of at most ``0.05 u_half /
+  noise_std``.
 """
 
 from __future__ import annotations

@@ -362,7 +362,9 @@ class _Tuned:
 
     @property
     def proved(self) -> bool:
-        return self.cert is not None and self.cert.proved
+        """The whole claim holds: synthesis and observer certified, the deployed loop proved."""
+        return (self.cert is not None and self.cert.proved and self.res.status == "certified"
+                and getattr(self.obs, "status", None) == "certified")
 
     def meets(self, limits: dict) -> bool:
         ng, dm = limits.get("noise_to_control_gain"), limits.get("min_disk_margin")
@@ -415,7 +417,7 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
     proved on the polytope and meets the loop requirements (noise-to-control gain, disk margin)
     on every vertex; the first such design is kept, else the proved design closest to its
     limits, else the certified synthesis whose deployed loop has the smallest vertex spectral
-    radius, else the first attempt. ``stop_if_unreliable`` ends the search after an attempt whose
+    radius, else the first attempt. ``stop_if_unreliable`` ends the search when its first attempt's
     synthesis failed numerically (:func:`_numerically_unreliable`; the caller changes domain).
     """
     memo: dict = {}
@@ -441,8 +443,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
         setup(rho, fo, fs)
         t = _attempt(rho, models, values, domain, derived, prog, memo)
         tries.append(((rho, fo, fs), t))
-        if stop_if_unreliable and _numerically_unreliable(t.res):
-            break
+        if stop_if_unreliable and len(tries) == 1 and _numerically_unreliable(t.res):
+            break  # the first attempt already failed numerically: the caller changes domain
         if tuning:
             a = t.summary()
             prog.note(f"rho {rho:g}, observer x{fo:g}, loop speed x{fs:g}: synthesis {a['status']}, deployed loop "
@@ -473,6 +475,12 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
                 derived.set(key, values[key], derived.rules.get(key, "") + f"; x{f:g} by the tuning ({rule})")
     best.history = [t for _, t in tries]
     return best
+
+
+def _rank(t: _Tuned, limits: dict) -> tuple:
+    """Order of preference between designs: meets the loop requirements, proved, synthesis
+    certified, then how close it comes to the limits."""
+    return (t.meets(limits), t.proved, t.res.status == "certified", _closeness(t, limits) if t.proved else 0.0)
 
 
 def _numerically_unreliable(res) -> bool:
@@ -908,19 +916,26 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
             auto = values["lmi.domain"] == "auto"
             tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits,
                                stop_if_unreliable=auto and domain == "discrete")
-            if auto and domain == "discrete" and not tuned.proved \
-                    and any(_numerically_unreliable(t.res) for t in tuned.history):
-                prog.note(f"discrete-domain LMI {tuned.res.status} (solver accuracy); designing in the "
-                          "continuous domain instead")
+            if auto and domain == "discrete" and not tuned.meets(loop_limits):
+                stopped = len(tuned.history) == 1 and _numerically_unreliable(tuned.res)
+                prog.note("no discrete-domain design is proved and meets the loop requirements"
+                          + (f" (synthesis {tuned.res.status}: solver accuracy)" if stopped else "")
+                          + "; the continuous domain as well")
                 c_values, c_derived = derive_defaults(cfg, models, domain="continuous")
                 c_tuned = _tuned_lmi(cfg, models, c_values, "continuous", c_derived, prog, loop_limits)
-                if c_tuned.proved or c_tuned.res.status == "certified":
+                if stopped and not c_tuned.meets(loop_limits):
+                    prog.note("the remaining discrete-domain steps")
+                    values, derived = derive_defaults(cfg, models, domain="discrete")
+                    derived.set("lmi.domain", "discrete", domain_rule)
+                    tuned = _tuned_lmi(cfg, models, values, "discrete", derived, prog, loop_limits)
+                if _rank(c_tuned, loop_limits) > _rank(tuned, loop_limits):
                     domain, values, derived, tuned = "continuous", c_values, c_derived, c_tuned
-                    domain_rule = (f"automatic: the discrete-domain synthesis at dt = {dt:g} s was "
-                                   "numerically unreliable (its poles crowd z = 1, where the "
-                                   "solver's tolerances are coarse), so the design is continuous (Tustin models, "
-                                   "s-plane regions) and its deployed loop is certified on the hull of the "
-                                   "sampled vertex models")
+                    domain_rule = (f"automatic: at dt = {dt:g} s the discrete-domain design "
+                                   + ("was numerically unreliable (its poles crowd z = 1, where the solver's "
+                                      "tolerances are coarse)" if stopped else
+                                      "did not meet the loop requirements with a proved loop")
+                                   + "; the continuous design (Tustin models, s-plane regions) does better, and "
+                                     "its deployed loop is certified on the hull of the sampled vertex models")
                     derived.set("lmi.domain", domain, domain_rule)
             if domain == "continuous" and tuned.section is not None:
                 vertices = _vertex_models_physical(tuned.poly, values, domain)

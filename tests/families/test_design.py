@@ -7,12 +7,14 @@ the recordings, the controller sample time, the actuator limits and the units â€
 ``gains.json`` is replayed through the deployable runtime against the **true** plant of every
 payload (``tests/families/truth.py``: exact ZOH of the true transfer function with its dead time,
 independent of the package): a load (input) step and an output step are rejected without
-offset, the commands stay inside the actuator range, and the controller is certified.
+offset, the commands stay inside the actuator range, and the controller is certified. The real
+DaISy robot-arm recording (no truth) must design and certify from its recording alone.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import cache
 
 import numpy as np
 import pytest
@@ -25,14 +27,28 @@ from tests.families.truth import FAMILIES, TruePlant, load_family
 #: Fewer interior points than the default (100) keep the test quick; the verdict still covers
 #: every vertex.
 INTERIOR = 20
+#: Families with a known truth (synthetic recordings) and the real DaISy robot-arm recording.
+WITH_TRUTH = ("servo", "thermal", "arm", "unstable")
+ALL = WITH_TRUTH + ("daisy_robot_arm",)
+
+pytestmark = pytest.mark.slow  # a full design per family (15-60 s each on 2 cores)
 
 
-@pytest.fixture(scope="module", params=["servo", "thermal", "arm", "unstable"])
-def family(request):
-    name = request.param
+@cache
+def _design(name: str):
     cfg = load_config(FAMILIES / name / "config.toml")
     cfg = replace(cfg, values={**cfg.values, "validation.interior_points": INTERIOR})
     return name, run_design(cfg)
+
+
+@pytest.fixture(params=ALL)
+def family(request):
+    return _design(request.param)
+
+
+@pytest.fixture(params=WITH_TRUTH)
+def family_with_truth(request):
+    return _design(request.param)
 
 
 def _replay(ctrl: Controller, payload, *, load: float = 0.0, out: float = 0.0, n_quiet: int, n: int):
@@ -57,8 +73,8 @@ def test_design_is_certified_and_passes_its_requirements(family):
     assert res.ok, (name, res.failure)
 
 
-def test_replay_against_the_true_plant_rejects_steps_without_offset(family):
-    name, res = family
+def test_replay_against_the_true_plant_rejects_steps_without_offset(family_with_truth):
+    name, res = family_with_truth
     ctrl = Controller.from_dict(res.gains_doc, kind="lmi")  # refuses anything not certified + passing
     truth = load_family(name)
     scen = {s["name"]: s for s in res.validation_doc["scenarios"]}
