@@ -353,7 +353,6 @@ class _Tuned:
     obs: object
     section: dict | None
     cert: object
-    extra: object
     Ms: list
     noise_gains: list
     disk_margins: list
@@ -399,13 +398,13 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
     poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog, memo)
     section = _deployed_section(poly, res, obs, values, domain)
     if section is None:
-        return _Tuned(rho, poly, design_poly, res, obs, None, None, None, [], [], [])
+        return _Tuned(rho, poly, design_poly, res, obs, None, None, [], [], [])
     vertices = _vertex_models_physical(poly, values, domain)
-    cert, extra, Ms = _loop_certificate(section, vertices, values, domain, poly.labels, grid=False)
+    cert, Ms = _loop_certificate(section, vertices, values, domain, poly.labels)
     triples = _sampled_triples(vertices, dt, domain)
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
     margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False).disk_margin) for t in triples]
-    return _Tuned(rho, poly, design_poly, res, obs, section, cert, extra, Ms, _noise_gains(section, triples, dt),
+    return _Tuned(rho, poly, design_poly, res, obs, section, cert, Ms, _noise_gains(section, triples, dt),
                   margins)
 
 
@@ -609,29 +608,25 @@ def _centre_sampled(poly, dt):
 
 _LOOP = ("the sampled output-feedback LMI loop as the runtime runs it ({parts}, saturation-free) at "
          "dt = {dt:g} s")
-#: Grid points the continuous polytope's certificate may use (the bound between points needs
-#: finer grids as the loop's slowest pole approaches the unit circle).
-GRID_MAX_POINTS = 4000
 
 
-def _loop_certificate(section, vertices, values, domain, labels, *, grid: bool = True):
+def _loop_certificate(section, vertices, values, domain, labels):
     """Proof that the deployed loop is stable on the plant set (:mod:`designer.analysis.loop`).
 
     The certified plant set is, in both domains, the convex hull of the ZOH-sampled vertex
     models (the polytope the discrete design works on; the loop is affine in them): a common or
-    parameter-dependent quadratic Lyapunov function on the vertices proves it. In the continuous
-    domain the sampled images of the continuous polytope (another interpolation between the same
-    payloads) are checked in addition, with ``grid=True``, by a grid with explicit Lipschitz /
-    curvature bounds: its outcome is reported as further evidence, it is not the certificate.
+    parameter-dependent quadratic Lyapunov function on the vertices, or one per piece of a
+    partition of the simplex, proves it. (The sampled images of a *continuous* polytope are
+    another interpolation between the same payloads; ``designer.analysis.loop.certify_grid``
+    can check them, at a cost the design does not pay by default.)
 
     Returns
     -------
-    (cert, extra, Ms)
-        The hull certificate, the grid result (None unless continuous and ``grid``) and the
-        closed-loop matrices of the vertices, shape (V, n, n) as a list.
+    (cert, Ms)
+        The certificate and the closed-loop matrices of the vertices, a list of (n, n) arrays.
     """
-    from .analysis.loop import certify_grid, certify_vertices, sampled_feedthrough_family
-    from .control.deploy import closed_loop_matrix, controller_state_space
+    from .analysis.loop import certify_vertices
+    from .control.deploy import closed_loop_matrix
 
     dt = values["controller.dt"]
     parts = "observer, error integrator and input memory" if section.get("integrator") else \
@@ -641,16 +636,7 @@ def _loop_certificate(section, vertices, values, domain, labels, *, grid: bool =
     Ms = [closed_loop_matrix(t, section, dt) for t in triples]
     hull = ("plant in the convex hull of the " + str(len(labels)) + " sampled vertex models ("
             + ", ".join(labels) + ")")
-    cert = certify_vertices(np.array(Ms), loop=loop, plant_set=hull)
-    extra = None
-    if domain == "continuous" and grid:
-        Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
-        A, B, C, D = (np.array([v[i] for v in vertices]) for i in range(4))
-        fam = sampled_feedthrough_family(A, B, C, D, (Ac, By, Cc, Dy), dt)
-        extra = certify_grid(fam.M_of, fam.n_vertices, lipschitz=fam.lipschitz, curvature=fam.curvature,
-                             loop=loop, max_points=GRID_MAX_POINTS, max_rounds=2, plant_set="the ZOH-sampled image of every plant of the continuous "
-                                                  "polytope of the " + str(len(labels)) + " identified models")
-    return cert, extra, Ms
+    return certify_vertices(np.array(Ms), loop=loop, plant_set=hull), Ms
 
 
 def _robustness(section, plants, values):
@@ -843,15 +829,12 @@ def _controllers(gains: dict, rfl: dict, thesis: dict | None):
 # ---------------------------------------------------------------------------------------
 # run
 # ---------------------------------------------------------------------------------------
-def _lmi_status(res, obs, cert, extra=None) -> tuple[str, dict]:
+def _lmi_status(res, obs, cert) -> tuple[str, dict]:
     """``(status, stages)``: certified when the synthesis, the observer and the deployed loop on
-    the hull of the sampled vertices are; the continuous polytope's grid (``extra``) is a stage
-    of its own that does not change the status."""
+    the hull of the sampled vertices are."""
     proved = cert is not None and cert.proved
     stages = {"synthesis": res.status, "observer": obs.status,
               "deployed_loop": "not checked" if cert is None else ("proved" if proved else "not proved")}
-    if extra is not None:
-        stages["continuous_polytope_grid"] = "proved" if extra.proved else "not proved"
     if res.status != "certified":
         status = res.status
     elif obs.status != "certified":
@@ -863,7 +846,7 @@ def _lmi_status(res, obs, cert, extra=None) -> tuple[str, dict]:
     return status, stages
 
 
-def _failure_line(lmi_sec, verdicts, res, obs, cert, extra=None) -> str | None:
+def _failure_line(lmi_sec, verdicts, res, obs, cert) -> str | None:
     """One line naming the check that failed, with its value (None when the design holds)."""
     if lmi_sec["status"] != "certified":
         if res.status != "certified":
@@ -937,11 +920,8 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                                    + "; the continuous design (Tustin models, s-plane regions) does better, and "
                                      "its deployed loop is certified on the hull of the sampled vertex models")
                     derived.set("lmi.domain", domain, domain_rule)
-            if domain == "continuous" and tuned.section is not None:
-                vertices = _vertex_models_physical(tuned.poly, values, domain)
-                _c, tuned.extra, _m = _loop_certificate(tuned.section, vertices, values, domain, tuned.poly.labels)
         poly, res, obs, section = tuned.poly, tuned.res, tuned.obs, tuned.section
-        cert, extra_cert, Ms = tuned.cert, tuned.extra, tuned.Ms
+        cert, Ms = tuned.cert, tuned.Ms
         labels = poly.labels
         vertices = _vertex_models_physical(poly, values, domain)
         rob_rows, curves, zpoles = [], [], []
@@ -951,7 +931,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                     section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values)
                 for row, g in zip(rob_rows, tuned.noise_gains, strict=True):
                     row["noise_to_control_gain"] = g
-        status, stages = _lmi_status(res, obs, cert, extra_cert)
+        status, stages = _lmi_status(res, obs, cert)
         with prog.stage("robust feedback linearization design"):
             rfl, choice, L_rule = _rfl_design(models, values)
             if L_rule:
@@ -966,7 +946,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         budget.check_validation(values, scenarios, n_plants=len(labels) + values["validation.interior_points"],
                                 n_controllers=2 + (thesis is not None))
         gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
-                                extra_cert, rfl)
+                                rfl)
         with prog.stage("closed-loop validation"):
             plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
                                      seed=values["validation.seed"])
@@ -991,9 +971,9 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         validation["thesis_rfl"] = thesis
     found += list(res.warnings) + list(obs.warnings if hasattr(obs, "warnings") else ()) + notes
     found += [f"RFL: {w}" for w in choice.warnings]
-    found += [f"deployed-loop certificate: {w}" for c in (cert, extra_cert) if c is not None for w in c.warnings]
+    found += [f"deployed-loop certificate: {w}" for c in (cert,) if c is not None for w in c.warnings]
     found += _saturation_warnings(validation["summary"])
-    failure = _failure_line(gains["lmi"], verdicts, res, obs, cert, extra_cert)
+    failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
     for name, v in verdicts.items():
         if not v["pass"] and name != "lmi":
             f = v["failed"][0]
@@ -1013,8 +993,6 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
     synthesis_doc["domain_rule"] = domain_rule
     if cert is not None:
         synthesis_doc["deployed_loop"] = cert.to_dict()
-        if extra_cert is not None:
-            synthesis_doc["deployed_loop"]["continuous_polytope"] = extra_cert.to_dict()
     models_doc = models_document(full_models)
     models_doc["units"] = _units(values)
     for entry, m, info in zip(models_doc["models"], models, reductions or [None] * len(models), strict=True):
@@ -1034,7 +1012,7 @@ def _units(values) -> dict:
     return {"input": values["units.input"], "output": values["units.output"], "time": "s"}
 
 
-def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, extra, rfl):
+def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, rfl):
     proved = cert is not None and cert.proved  # the same rule as _lmi_status: one truth
     lmi = {"status": status, "domain": domain, "stages": stages, "bounds": dict(res.bounds),
            "controller": section,
@@ -1061,9 +1039,7 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
         "lmi": lmi,
         "rfl": rfl,
         "certificate": {"lmi": None if cert is None else {
-            "proved": proved, "method": cert.method, "statement": cert.statement,
-            **({"continuous_polytope": {"proved": extra.proved, "method": extra.method,
-                                        "statement": extra.statement}} if extra is not None else {})},
+            "proved": proved, "method": cert.method, "statement": cert.statement},
             "rfl": None},
         "provenance": _provenance(cfg, values, models),
     }
