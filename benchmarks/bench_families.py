@@ -6,7 +6,8 @@ warm run a user's second design sees); the bundled example is timed the same way
 baseline of the same run. Printed: warm wall time, the ratio to the target, the ratio to the
 bundled example, the design's LMI status and verdict and the slowest stage.
 
-Run: ``python benchmarks/bench_families.py [family ...]``.
+Run: ``python benchmarks/bench_families.py [--keep DIR] [family ...]`` (``--keep``: the warm
+runs' artifacts are kept in ``DIR/<family>``).
 """
 
 from __future__ import annotations
@@ -41,6 +42,9 @@ def _run(config: Path | None, out: str, cache: str) -> tuple[float, str, dict]:
 
 
 def main(argv: list[str]) -> int:
+    keep = None
+    if argv[:1] == ["--keep"]:
+        keep, argv = Path(argv[1]), argv[2:]
     names = argv or list(FAMILIES)
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
         _run(None, f"{tmp}/base0", cache)  # compile the kernels once
@@ -52,7 +56,7 @@ def main(argv: list[str]) -> int:
         for name in names:
             cfg = ROOT / "data" / "families" / name / "config.toml"
             _run(cfg, f"{tmp}/{name}0", cache)
-            wall, slow, g = _run(cfg, f"{tmp}/{name}", cache)
+            wall, slow, g = _run(cfg, str(keep / name) if keep else f"{tmp}/{name}", cache)
             worst = max(worst, wall / TARGET_S)
             verdict = "pass" if g["verdict"]["lmi"]["pass"] else "FAIL"
             print(f"{name:<17} {wall:7.1f} {wall / TARGET_S:8.2f} {wall / base:9.2f}  "
