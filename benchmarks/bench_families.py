@@ -37,6 +37,8 @@ def _run(config: Path | None, out: str, cache: str) -> tuple[float, str, dict]:
         raise SystemExit(f"{config}: exit {proc.returncode}: {proc.stderr.strip().splitlines()[-1:]}")
     gains = json.loads((Path(out) / "gains.json").read_text())
     stages = re.findall(r"\] (.*?) \.\.\. ([0-9.]+) s", proc.stderr)
+    stages += [(m.group(1), m.group(2)) for m in re.finditer(
+        r"\] (.*?) \.\.\.\n(?:.*\n)*?\s+done in ([0-9.]+) s", proc.stderr)]
     slow = max(stages, key=lambda s: float(s[1]), default=("-", "0"))
     return wall, f"{slow[0][:40]} {float(slow[1]):.1f} s", gains
 

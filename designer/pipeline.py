@@ -290,14 +290,19 @@ def _lmi_design(models, values, domain, derived, prog, memo=None):
         else poly
     objective = _objective(values, design_poly)
     solver = values["lmi.solver"]
+    # the automatic domain has the continuous design to fall back on: no slow SCS re-solve of a
+    # discrete problem the default solver could not do (it comes back inaccurate, ~20 s)
+    fallback = None if values["lmi.domain"] == "auto" and domain == "discrete" else "SCS"
 
     def solve(prefix, spec):
         region = Region.from_spec(spec, source=f"config: key '{prefix}'")
         try:
             if prefix == "lmi.region":
                 return synthesize_polytope(design_poly, region=region, objective=objective, solver=solver,
-                                           progress=prog.note, key_prefix=prefix, objective_prefix="lmi.objective")
-            return synthesize_observer(poly, region=region, solver=solver, progress=prog.note, key_prefix=prefix)
+                                           progress=prog.note, key_prefix=prefix, objective_prefix="lmi.objective",
+                                           fallback=fallback)
+            return synthesize_observer(poly, region=region, solver=solver, progress=prog.note, key_prefix=prefix,
+                                       fallback=fallback)
         except ConfigError as e:  # e.g. a region whose z-plane image is empty: name the config key
             if f"'{prefix}" in str(e):
                 raise
@@ -307,7 +312,7 @@ def _lmi_design(models, values, domain, derived, prog, memo=None):
     out = {}
     for prefix in ("lmi.region", "lmi.observer"):
         spec = _region_spec(values, prefix)
-        key0 = (prefix, tuple(sorted(spec.items(), key=lambda kv: kv[0])))
+        key0 = _spec_key(prefix, spec)
         if key0 in memo:
             key, new, why, spec = memo[key0]
             values[key] = new
@@ -329,6 +334,20 @@ def _lmi_design(models, values, domain, derived, prog, memo=None):
             tried += 1
         out[prefix] = res
     return poly, design_poly, out["lmi.region"], out["lmi.observer"]
+
+
+def _spec_key(prefix: str, spec: dict) -> tuple:
+    return (prefix, tuple(sorted(spec.items(), key=lambda kv: kv[0])))
+
+
+def _effective_specs(values: dict, memo: dict) -> tuple:
+    """The region specs a design with ``values`` will solve, after the back-offs ``memo`` holds."""
+    out = []
+    for prefix in ("lmi.region", "lmi.observer"):
+        spec = _region_spec(values, prefix)
+        hit = memo.get(_spec_key(prefix, spec))
+        out.append(_spec_key(prefix, hit[3] if hit else spec))
+    return tuple(out)
 
 
 #: Effort weights tried, in normalized units, when ``polytope.rho`` is derived: Bryson's rule
@@ -438,9 +457,15 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
             if free[name] and start[name] not in (None, NONE):
                 values[key] = start[name] * f
 
+    seen: dict = {}
     for rho, fo, fs in steps:
         setup(rho, fo, fs)
+        eff = (rho, _effective_specs(values, memo))
+        if eff in seen:  # the back-offs make this step the same problem as an earlier one
+            tries.append(((rho, fo, fs), seen[eff]))
+            continue
         t = _attempt(rho, models, values, domain, derived, prog, memo)
+        seen[(rho, _effective_specs(values, memo))] = t
         tries.append(((rho, fo, fs), t))
         if stop_if_unreliable and len(tries) == 1 and _numerically_unreliable(t.res):
             break  # the first attempt already failed numerically: the caller changes domain
