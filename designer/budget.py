@@ -42,9 +42,9 @@ def check_design(cfg, values: dict, models) -> None:
     ratio = dt_rec / dt
     mem = int(math.ceil(delays * max(ratio, 1.0))) + 1
     if n + mem > MAX_STATES:
-        raise ConfigError(f"{label}: keys 'identification.na/nb/nk' and 'controller.dt': the polytope would have "
-                          f"{n + mem} states ({n} model states + {mem} delay states at dt = {dt:g} s); at most "
-                          f"{MAX_STATES} are supported")
+        raise ConfigError(f"{label}: keys 'identification.na/nb/nk' and 'controller.dt': the polytope "
+                          f"would have {n + mem} states ({n} model states + {mem} delay states at dt = "
+                          f"{dt:g} s); at most {MAX_STATES} are supported")
     for key in ("controller.u_min", "controller.u_max", "operating_point.u0", "operating_point.y0"):
         v = values[key]
         if v is not None and not (math.isfinite(v) and abs(v) < 1e12):
@@ -59,13 +59,15 @@ def check_validation(values: dict, scenarios, *, n_plants: int, n_controllers: i
     for sc in scenarios:
         samples = sc.duration_s / dt
         if samples > MAX_SCENARIO_SAMPLES:
-            raise ConfigError(f"config: scenario '{sc.name}': {samples:.3g} samples (duration_s = {sc.duration_s:g} "
-                              f"s at controller.dt = {dt:g} s); at most {MAX_SCENARIO_SAMPLES:,} per scenario")
+            raise ConfigError(f"config: scenario '{sc.name}': {samples:.3g} samples (duration_s = "
+                              f"{sc.duration_s:g} s at controller.dt = {dt:g} s); at most "
+                              f"{MAX_SCENARIO_SAMPLES:,} per scenario")
         if samples * n_plants > MAX_TRACE_VALUES:
             raise ConfigError(f"config: keys 'validation.interior_points' and scenario '{sc.name}': "
-                              f"{n_plants} plants x {samples:.3g} samples = {samples * n_plants:.3g} values per "
-                              f"batch; at most {MAX_TRACE_VALUES:.3g}")
+                              f"{n_plants} plants x {samples:.3g} samples = {samples * n_plants:.3g} "
+                              f"values per batch; at most {MAX_TRACE_VALUES:.3g}")
         total += samples * n_plants * n_controllers * max(substeps, 1)
     if total > MAX_SIM_STEPS:
-        raise ConfigError(f"config: keys 'validation.interior_points', 'rfl.substeps' and the scenario durations: "
-                          f"the validation would take {total:.3g} controller steps; at most {MAX_SIM_STEPS:.3g}")
+        raise ConfigError(f"config: keys 'validation.interior_points', 'rfl.substeps' and the scenario "
+                          f"durations: the validation would take {total:.3g} controller steps; at most "
+                          f"{MAX_SIM_STEPS:.3g}")

@@ -408,8 +408,8 @@ def derive_scenarios(values: dict, facts: list[PlantFacts], *, sigma_cl: float, 
     sine_amp, sine_note = y_amp, ""
     if 0.5 * headroom * g_sine < y_amp:
         sine_amp = 0.5 * headroom * g_sine
-        sine_note = (f", reduced to half the actuator headroom x the smallest gain |G(jw)| = {g_sine:.4g} at the "
-                     f"sine's frequency (cancelling it takes |u| ~ amplitude / |G|)")
+        sine_note = (f", reduced to half the actuator headroom x the smallest gain |G(jw)| = {g_sine:.4g} "
+                     f"at the sine's frequency (cancelling it takes |u| ~ amplitude / |G|)")
     note = ""
     cap = max_samples * dt
     if dur > cap or dur_sine > cap:
@@ -469,7 +469,8 @@ def loop_requirements(values: dict) -> tuple[dict, dict]:
     the config's ``requirements.*`` values win (``"none"`` switches one off)."""
     u_half = 0.5 * (values["controller.u_max"] - values["controller.u_min"])
     noise = values["validation.noise_std"] or 0.0
-    limits = {"min_disk_margin": 0.25, "noise_to_control_gain": (0.05 * u_half / noise) if noise > 0 else None}
+    limits = {"min_disk_margin": 0.25,
+              "noise_to_control_gain": (0.05 * u_half / noise) if noise > 0 else None}
     rules = {"min_disk_margin": "0.25 (symmetric disk margin: gain variations in [0.78, 1.29] and 14 deg of "
                                 "phase at once)",
              "noise_to_control_gain": ("0.05 x half the actuator range / noise_std: sensor noise moves the "

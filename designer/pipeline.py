@@ -121,7 +121,8 @@ class _Progress:
             raise
         finally:
             self.timings[name] = time.perf_counter() - t0
-        self._print(f" {self.timings[name]:.2f} s" if self._open else f"      done in {self.timings[name]:.2f} s")
+        self._print(f" {self.timings[name]:.2f} s" if self._open
+                    else f"      done in {self.timings[name]:.2f} s")
         self._open = False
 
 
@@ -269,7 +270,8 @@ def _build_polytope(models, values, domain):
 def _objective(values, poly):
     from .lmi.synthesis import Objective
 
-    spec = {"hinf_weight": values["lmi.objective.hinf_weight"], "h2_weight": values["lmi.objective.h2_weight"],
+    spec = {"hinf_weight": values["lmi.objective.hinf_weight"],
+            "h2_weight": values["lmi.objective.h2_weight"],
             "suboptimality": values["lmi.gain_tolerance"]}
     if values["lmi.max_gain"] != NONE:
         spec["gain_bound"] = float(values["lmi.max_gain"])
@@ -299,10 +301,10 @@ def _lmi_design(models, values, domain, derived, prog, memo=None):
         try:
             if prefix == "lmi.region":
                 return synthesize_polytope(design_poly, region=region, objective=objective, solver=solver,
-                                           progress=prog.note, key_prefix=prefix, objective_prefix="lmi.objective",
-                                           fallback=fallback)
-            return synthesize_observer(poly, region=region, solver=solver, progress=prog.note, key_prefix=prefix,
-                                       fallback=fallback)
+                                           progress=prog.note, key_prefix=prefix,
+                                           objective_prefix="lmi.objective", fallback=fallback)
+            return synthesize_observer(poly, region=region, solver=solver, progress=prog.note,
+                                       key_prefix=prefix, fallback=fallback)
         except ConfigError as e:  # e.g. a region whose z-plane image is empty: name the config key
             if f"'{prefix}" in str(e):
                 raise
@@ -427,7 +429,8 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
                   margins)
 
 
-def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_if_unreliable=False) -> _Tuned:
+def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
+               stop_if_unreliable=False) -> _Tuned:
     """LMI design, observer and deployed-loop certificate, tuned where the config leaves it open.
 
     The steps of :data:`TUNING_STEPS` (restricted to the derived knobs: ``polytope.rho``,
@@ -445,7 +448,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
              "speed": values["lmi.region.alpha"]}
     steps = []
     for rho, fo, fs in TUNING_STEPS:
-        step = (rho if free["rho"] else start["rho"], fo if free["obs"] else 1.0, fs if free["speed"] else 1.0)
+        step = (rho if free["rho"] else start["rho"], fo if free["obs"] else 1.0,
+                fs if free["speed"] else 1.0)
         if step not in steps:
             steps.append(step)
     tuning = len(steps) > 1
@@ -471,8 +475,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
             break  # the first attempt already failed numerically: the caller changes domain
         if tuning:
             a = t.summary()
-            prog.note(f"rho {rho:g}, observer x{fo:g}, loop speed x{fs:g}: synthesis {a['status']}, deployed loop "
-                      f"{'proved' if a['proved'] else 'not proved'}"
+            prog.note(f"rho {rho:g}, observer x{fo:g}, loop speed x{fs:g}: synthesis {a['status']}, "
+                      f"deployed loop {'proved' if a['proved'] else 'not proved'}"
                       + (f", noise-to-control gain {a['max_noise_to_control_gain']:.3g} (limit "
                          f"{_fmt_lim(loop_limits.get('noise_to_control_gain'))}), disk margin "
                          f"{a['min_disk_margin']:.3g} (limit {_fmt_lim(loop_limits.get('min_disk_margin'))})"
@@ -485,16 +489,18 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
         key=lambda x: max(x[1].cert.vertex_spectral_radius, default=math.inf), default=tries[0])
     setup(*chosen)
     if tuning:
-        tried = "; ".join(f"({r:g}, {a:g}, {b:g}): " + ("meets" if t.meets(loop_limits) else "proved" if t.proved
-                                                        else t.res.status) for (r, a, b), t in tries)
+        tried = "; ".join(f"({r:g}, {a:g}, {b:g}): "
+                          + ("meets" if t.meets(loop_limits) else "proved" if t.proved else t.res.status)
+                          for (r, a, b), t in tries)
         rule = ("tuned: the first (effort weight, observer-speed factor, loop-speed factor) of "
                 + ", ".join(f"({r:g}, {a:g}, {b:g})" for r, a, b in steps)
-                + " (normalized units; Bryson's rule first, then heavier effort penalties, slower observers and "
-                  "slower loops) for which the deployed loop is proved stable on the polytope and meets the "
-                  "noise-to-control and disk-margin requirements on every vertex; tried " + tried)
+                + " (normalized units; Bryson's rule first, then heavier effort penalties, slower observers "
+                  "and slower loops) for which the deployed loop is proved stable on the polytope and meets "
+                  "the noise-to-control and disk-margin requirements on every vertex; tried " + tried)
         if free["rho"]:
             derived.set("polytope.rho", chosen[0], rule)
-        for key, name, f in (("lmi.observer.alpha", "obs", chosen[1]), ("lmi.region.alpha", "speed", chosen[2])):
+        for key, name, f in (("lmi.observer.alpha", "obs", chosen[1]),
+                             ("lmi.region.alpha", "speed", chosen[2])):
             if free[name] and f != 1.0 and start[name] not in (None, NONE):
                 derived.set(key, values[key], derived.rules.get(key, "") + f"; x{f:g} by the tuning ({rule})")
     best.history = [t for _, t in tries]
@@ -504,7 +510,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *, stop_
 def _rank(t: _Tuned, limits: dict) -> tuple:
     """Order of preference between designs: meets the loop requirements, proved, synthesis
     certified, then how close it comes to the limits."""
-    return (t.meets(limits), t.proved, t.res.status == "certified", _closeness(t, limits) if t.proved else 0.0)
+    return (t.meets(limits), t.proved, t.res.status == "certified",
+            _closeness(t, limits) if t.proved else 0.0)
 
 
 def _numerically_unreliable(res) -> bool:
@@ -549,8 +556,8 @@ def _derived_relaxation(res, derived, prefix):
         if key.endswith("disk_radius"):
             return key, b / BACKOFF, (f"backed off to {1 / BACKOFF:g} x the smallest feasible radius {b:.4g} "
                                       "(verified by the diagnostics)")
-        return key, BACKOFF * b, (f"backed off to {BACKOFF:g} x the largest feasible value {b:.4g} (verified by "
-                                  "the diagnostics)")
+        return key, BACKOFF * b, (f"backed off to {BACKOFF:g} x the largest feasible value {b:.4g} "
+                                  "(verified by the diagnostics)")
     return None
 
 
@@ -795,7 +802,8 @@ def _scenarios_and_limits(cfg, values, derived, models, sigma, srule, wbw, brule
     if cfg.scenarios is not None:
         dicts = [dict(s) for s in cfg.scenarios]
         for s in dicts:
-            s.setdefault("onset_s", 0.0 if s["kind"] == "sine" else max(10 * values["controller.dt"], 2.0 / sigma))
+            s.setdefault("onset_s", 0.0 if s["kind"] == "sine"
+                         else max(10 * values["controller.dt"], 2.0 / sigma))
             s.setdefault("duration_s", s["onset_s"] + (max(6.0 / s["frequency_hz"], 12.0 / sigma)
                                                        if s["kind"] == "sine" else 12.0 / sigma))
     else:
@@ -832,7 +840,8 @@ def requirement_rows(limits: dict, rules: dict) -> list[dict]:
                          "rule": rules["scenarios"][sc].get(name, "")})
     for name, lim in limits["loop"].items():
         rows.append({"requirement": name, "scenario": None, "limit": lim,
-                     "sense": "min" if name.startswith("min_") else "max", "rule": rules["loop"].get(name, "")})
+                     "sense": "min" if name.startswith("min_") else "max",
+                     "rule": rules["loop"].get(name, "")})
     return rows
 
 
@@ -841,13 +850,15 @@ def _controllers(gains: dict, rfl: dict, thesis: dict | None):
     out = []
     if gains["lmi"].get("controller") is not None:
         out.append(("lmi", "lmi", gains,
-                    "LMI state feedback (mixed H2/Hinf + pole region, integral action) with the robust observer"))
+                    "LMI state feedback (mixed H2/Hinf + pole region, integral action) with the robust "
+                    "observer"))
     poles = ", ".join(f"{p:.4g}" for p in rfl["poles"])
     out.append(("rfl", "rfl", gains,
                 f"RFL, r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, poles {poles}, HOSM observer"))
     if thesis is not None:
         out.append(("rfl_thesis", "rfl", {**gains, "rfl": thesis},
-                    "thesis section 5.7.2: RFL r = 3, b0 = C A^2 B, poles -8, -10, -12, observer gains of eq. 5.7.2"))
+                    "thesis section 5.7.2: RFL r = 3, b0 = C A^2 B, poles -8, -10, -12, observer gains of "
+                    "eq. 5.7.2"))
     return out
 
 
@@ -942,8 +953,9 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
                                    + ("was numerically unreliable (its poles crowd z = 1, where the solver's "
                                       "tolerances are coarse)" if stopped else
                                       "did not meet the loop requirements with a proved loop")
-                                   + "; the continuous design (Tustin models, s-plane regions) does better, and "
-                                     "its deployed loop is certified on the hull of the sampled vertex models")
+                                   + "; the continuous design (Tustin models, s-plane regions) does better, "
+                                     "and its deployed loop is certified on the hull of the sampled vertex "
+                                     "models")
                     derived.set("lmi.domain", domain, domain_rule)
         poly, res, obs, section = tuned.poly, tuned.res, tuned.obs, tuned.section
         cert, Ms = tuned.cert, tuned.Ms
@@ -964,11 +976,13 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
             names = [m.name for m in models]
             nominal = values["rfl.nominal"]
             nominal_idx = names.index(nominal) if nominal else 0
-            thesis = _thesis_rfl_section(models, values, nominal_idx) if values["rfl.compare_thesis"] else None
+            thesis = (_thesis_rfl_section(models, values, nominal_idx) if values["rfl.compare_thesis"]
+                      else None)
         sigma, srule, wbw, brule = _closed_loop_speed(Ms, curves, dt, values, derived)
         scenarios, limits, limit_rules = _scenarios_and_limits(cfg, values, derived, models, sigma, srule,
                                                                wbw, brule)
-        budget.check_validation(values, scenarios, n_plants=len(labels) + values["validation.interior_points"],
+        budget.check_validation(values, scenarios,
+                                n_plants=len(labels) + values["validation.interior_points"],
                                 n_controllers=2 + (thesis is not None))
         gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
                                 rfl)
@@ -982,8 +996,9 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
     verdicts = validation["verdict"]
     if section is None:
         verdicts["lmi"] = {"pass": False, "failed": [{"requirement": "a deployable LMI controller",
-                                                       "scenario": "design", "plant": "all", "value": math.nan,
-                                                       "limit": math.nan, "ratio": math.inf}],
+                                                       "scenario": "design", "plant": "all",
+                                                       "value": math.nan, "limit": math.nan,
+                                                       "ratio": math.inf}],
                            "worst": None, "checked": 0}
     validation["requirements"] = requirement_rows(limits, limit_rules)
     validation["robustness"] = {"lmi": rob_rows} if rob_rows else {}
@@ -1050,7 +1065,8 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
                       "observer_region": _region_spec(values, "lmi.observer"),
                       "integral_action": values["lmi.integral_action"]}}
     rfl = {**rfl, "status": "uncertified",
-           "certificate_note": "no stability certificate exists for the HOSM loop; validated in simulation only"}
+           "certificate_note": "no stability certificate exists for the HOSM loop; validated in simulation "
+                               "only"}
     return {
         "dt": values["controller.dt"],
         "units": _units(values),
@@ -1178,7 +1194,8 @@ def parse_sweep_params(specs) -> list[tuple[str, list[float]]]:
             else:
                 vals = [float(x) for x in rng.split(",") if x.strip()]
         except ValueError:
-            raise ConfigError(f"--param '{spec}': expected numbers in START:STOP:COUNT or v1,v2,...") from None
+            raise ConfigError(f"--param '{spec}': expected numbers in START:STOP:COUNT or "
+                              "v1,v2,...") from None
         if not vals:
             raise ConfigError(f"--param '{spec}': no values")
         if "int" in typ.split("|"):
@@ -1240,7 +1257,8 @@ def run_sweep(cfg: DesignConfig, params, *, progress: _Progress | None = None) -
     ok = [i for i, p in enumerate(points) if p["ok"]]
     rec = min(ok, key=lambda i: (points[i]["worst"].get("settling_time_s") or math.inf,
                                  points[i]["worst"].get("control_tv") or math.inf)) if ok else None
-    doc = {"params": {k: [float(x) for x in v] for k, v in params}, "points": points, "recommended": rec, "baseline": 0,
+    doc = {"params": {k: [float(x) for x in v] for k, v in params}, "points": points, "recommended": rec,
+           "baseline": 0,
            "rule": "recommended: the certified, passing point with the shortest worst-case settling time "
                    "(ties: least control total variation)",
            "warnings": list(dict.fromkeys(found + list(base.warnings)))}

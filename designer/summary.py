@@ -80,7 +80,8 @@ def design_summary_lines(gains: dict, validation: dict) -> list[str]:
                 shown = [("worst: " + worst["plant"], worst)] + [(m["plant"], m) for m in srows
                                                                  if m["plant"] in vertices]
                 for label, m in shown:
-                    flag = " DIVERGED" if m.get("diverged") else (" OSCILLATES" if m.get("oscillation") else "")
+                    flag = (" DIVERGED" if m.get("diverged")
+                            else (" OSCILLATES" if m.get("oscillation") else ""))
                     out.append(f"{name:<11} {scen:<17} {label[:16]:<16} {_f(m.get('settling_time_s')):>9} "
                                f"{_f(m.get('final_error')):>8} {_f(m.get('peak_error')):>8} "
                                f"{_f(100 * (m.get('saturated_fraction') or 0), '.1f'):>6} "

@@ -156,8 +156,8 @@ class IdentifiedModel:
         dd = self.delay_free_discrete
         if dd is not None and abs(dt_ctrl - self.recording.dt) <= 1e-9 * self.recording.dt:
             # at the recording's own rate the identified discrete model is the plant: no d2c at all
-            return SampledModel.from_discrete(dd.A, dd.B, dd.C, dd.D, dt_ctrl, delay_samples=self.delay_samples,
-                                              label=self.name)
+            return SampledModel.from_discrete(dd.A, dd.B, dd.C, dd.D, dt_ctrl,
+                                              delay_samples=self.delay_samples, label=self.name)
         c = self.delay_free
         return SampledModel.from_continuous(c.A, c.B, c.C, c.D, dt_ctrl, dead_time_s=self.dead_time_s,
                                             label=self.name)

@@ -68,8 +68,8 @@ class Reduction:
     fast: int = 0
     fast_error: float = 0.0
     method: str = ("modes beyond 2x the excited band residualized (not informed by the data), then balanced "
-                   "residualization of the discrete delay-free model (DC gain kept); unstable, integrating and "
-                   "unresolved slow modes kept exactly")
+                   "residualization of the discrete delay-free model (DC gain kept); unstable, integrating "
+                   "and unresolved slow modes kept exactly")
 
     def to_dict(self) -> dict:
         return {"full_order": self.full_order, "order": self.order, "kept_exactly": self.kept,
@@ -202,7 +202,8 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
         if k == len(stable):
             threshold = 0.5 * stable[-1]
         else:  # halfway (geometrically) to the next slower mode: no eigenvalue lies near it
-            threshold = math.sqrt(stable[k - 1] * stable[k]) if math.isfinite(stable[k - 1]) else 2 * stable[k]
+            threshold = (math.sqrt(stable[k - 1] * stable[k]) if math.isfinite(stable[k - 1])
+                         else 2 * stable[k])
         (Ar, Br, Cr), (Af, Bf, Cf) = _split(
             A, B, C, lambda lam: abs(lam) < 1.0 - 1e-12 and speed(lam) > threshold)
         Dr = D + Cf @ np.linalg.solve(np.eye(Af.shape[0]) - Af, Bf)
@@ -239,14 +240,17 @@ def reduce_discrete(sys_d, *, band, tol: float = DEFAULT_TOL, order: int | None 
             raise DimensionError(f"reduction to order {order}: at most {ns + nk} states remain after the "
                                  "fast modes")
         parts = build(r)
-        return control.ss(*parts, dt), Reduction(n, order, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast, fast_error)
+        return control.ss(*parts, dt), Reduction(n, order, nk, tuple(hsv.tolist()), error(parts), (lo, hi),
+                                                 n_fast, fast_error)
     for r in range(ns + 1):
         parts = build(r)
         err = error(parts)
         if err <= tol:
-            return control.ss(*parts, dt), Reduction(n, r + nk, nk, tuple(hsv.tolist()), err, (lo, hi), n_fast, fast_error)
+            return control.ss(*parts, dt), Reduction(n, r + nk, nk, tuple(hsv.tolist()), err, (lo, hi),
+                                                     n_fast, fast_error)
     parts = build(ns)
-    return control.ss(*parts, dt), Reduction(n, ns + nk, nk, tuple(hsv.tolist()), error(parts), (lo, hi), n_fast, fast_error)
+    return control.ss(*parts, dt), Reduction(n, ns + nk, nk, tuple(hsv.tolist()), error(parts), (lo, hi),
+                                             n_fast, fast_error)
 
 
 def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = None):
@@ -271,7 +275,7 @@ def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = N
         order = max(reduce_discrete(tf, band=band, tol=tol)[1].order for _, tf, _, band in prepared)
     reduced = [reduce_discrete(tf, band=band, order=order) for _, tf, _, band in prepared]
     out, infos = [], []
-    for (m, tf, delay, band), (red, info) in zip(prepared, reduced, strict=True):
+    for (m, _tf, delay, _band), (red, info) in zip(prepared, reduced, strict=True):
         red_tf = control.tf(red)
         full = red_tf * control.tf([1.0], np.r_[1.0, np.zeros(delay)], m.arx.dt) if delay else red_tf
         cont = tustin_d2c(full, prewarp=m.prewarp)
@@ -280,6 +284,7 @@ def reduce_identified(models, *, tol: float = DEFAULT_TOL, order: int | None = N
         free = controllable_canonical(conv.system)
         out.append(replace(m, discrete=control.tf(full), continuous=cont, canonical=canon,
                            analysis=analyze(cont), delay_free=free, delay_free_conversion=conv,
-                           delay_free_analysis=analyze(free), delay_free_discrete=controllable_canonical(red_tf)))
+                           delay_free_analysis=analyze(free),
+                           delay_free_discrete=controllable_canonical(red_tf)))
         infos.append(info)
     return out, infos

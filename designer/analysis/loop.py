@@ -587,7 +587,8 @@ def _partition(Ms: np.ndarray, solver: str, caught: list, max_pieces: int = PART
         rho = float(np.max(np.abs(np.linalg.eigvals(np.tensordot(mid, Ms, axes=(0, 0))))))
         if rho >= 1.0:
             return {"status": "refuted", "pieces": done, "counterexample": (mid, rho),
-                    "detail": f"the member at weights {np.round(mid, 6).tolist()} has spectral radius {rho:.6g}"}
+                    "detail": f"the member at weights {np.round(mid, 6).tolist()} has spectral radius "
+                              f"{rho:.6g}"}
         Wa, Wb = W.copy(), W.copy()
         Wa[a], Wb[b] = mid, mid
         queue += [Wa, Wb]

@@ -473,14 +473,15 @@ def _riccati_guess(poly, objective: Objective, region=None):
     ``A / ρ`` when the region bounds the decay rate, so that the guess decays as asked) — or
     None. One Riccati equation and one Lyapunov equation (scipy), used only to choose the
     first solve basis."""
-    import scipy.linalg as sla
-
     from dataclasses import replace as _replace
+
+    import scipy.linalg as sla
 
     v = poly.centre()
     hp = None if region is None else region.piece("half_plane")
     if hp is not None and hp.alpha > 0:
-        v = _replace(v, A=v.A + hp.alpha * np.eye(v.n) if poly.dt == 0 else v.A * math.exp(hp.alpha * poly.dt))
+        v = _replace(v, A=(v.A + hp.alpha * np.eye(v.n) if poly.dt == 0
+                           else v.A * math.exp(hp.alpha * poly.dt)))
     if v.C2 is not None and objective.uses_h2:
         C, D = v.C2, v.D22
     else:

@@ -43,7 +43,8 @@ def test_lmi_certified_on_the_polytope_and_gains_key_paths(design_dir):
     out, _ = design_dir
     g = json.loads((out / "gains.json").read_text())
     assert g["lmi"]["status"] == "certified" and g["lmi"]["domain"] == "discrete"
-    assert g["lmi"]["stages"] == {"synthesis": "certified", "observer": "certified", "deployed_loop": "proved"}
+    assert g["lmi"]["stages"] == {"synthesis": "certified", "observer": "certified",
+                                  "deployed_loop": "proved"}
     cert = g["certificate"]["lmi"]
     assert cert["proved"] and "convex hull of the 3 sampled vertex models" in cert["statement"]
     assert g["lmi"]["controller"]["integrator"] is not None  # offset-free (issue 8.4)
@@ -101,7 +102,8 @@ def test_validation_covers_every_plant_and_names_failures(design_dir):
 def test_the_thesis_lmi_design_is_reported_as_it_is(tmp_path, capsys):
     # thesis.toml: the thesis's region, continuous path, no integrator. Its noise amplification
     # and margins fail the derived loop requirements; the run says so and exits 1.
-    code = main(["design", str(EXAMPLE / "thesis.toml"), "--out", str(tmp_path / "t"), "--quiet", "--no-report"])
+    code = main(["design", str(EXAMPLE / "thesis.toml"), "--out", str(tmp_path / "t"), "--quiet",
+                 "--no-report"])
     err = capsys.readouterr().err
     assert code == 1
     fail = [ln for ln in err.splitlines() if "design failed" in ln]
@@ -202,8 +204,8 @@ def test_infeasible_region_exit_1_one_line_with_a_verified_suggestion(tmp_path, 
     assert len(fail) == 1 and "infeasible" in fail[0]
     m = re.search(r"set lmi\.region\.alpha = ([0-9.]+)", fail[0])  # names the config key, and is feasible:
     assert m, fail[0]
-    cfg2 = _write_config(tmp_path, BASE + f"[lmi]\ndomain = \"continuous\"\n[lmi.region]\nalpha = {m.group(1)}\n"
-                         "disk_radius = 200.0\nmin_damping = 0.9\n")
+    cfg2 = _write_config(tmp_path, BASE + f"[lmi]\ndomain = \"continuous\"\n[lmi.region]\n"
+                         f"alpha = {m.group(1)}\ndisk_radius = 200.0\nmin_damping = 0.9\n")
     main(["design", str(cfg2), "--out", str(tmp_path / "out2"), "--quiet", "--no-report"])
     capsys.readouterr()
     g2 = json.loads((tmp_path / "out2" / "gains.json").read_text())

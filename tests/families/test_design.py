@@ -69,7 +69,8 @@ def test_design_is_certified_and_passes_its_requirements(family):
     lmi = res.gains_doc["lmi"]
     assert lmi["status"] == "certified", (name, res.failure)
     assert res.gains_doc["certificate"]["lmi"]["proved"], name
-    assert res.validation_doc["verdict"]["lmi"]["pass"], (name, res.validation_doc["verdict"]["lmi"]["failed"][:3])
+    assert res.validation_doc["verdict"]["lmi"]["pass"], (name,
+                                                          res.validation_doc["verdict"]["lmi"]["failed"][:3])
     assert res.ok, (name, res.failure)
 
 
@@ -83,7 +84,8 @@ def test_replay_against_the_true_plant_rejects_steps_without_offset(family_with_
     dur = scen["load_step"]["duration_s"]
     n_quiet, n = int(round(onset / dt)), int(round(dur / dt))
     for pname, payload in truth.items():
-        for kind, amp in (("load", scen["load_step"]["amplitude"]), ("out", scen["output_step"]["amplitude"])):
+        for kind, amp in (("load", scen["load_step"]["amplitude"]),
+                          ("out", scen["output_step"]["amplitude"])):
             y, u = _replay(ctrl, payload, n_quiet=n_quiet, n=n, **{kind: amp})
             e = y - ctrl.y0
             peak = np.max(np.abs(e[n_quiet:]))

@@ -74,7 +74,8 @@ def test_verdict_loop_level_and_worst():
     rows = [{"scenario": "s", "plant": "v1", "kind": "step", "settling_time_s": 1.0},
             {"scenario": "s", "plant": "v2", "kind": "step", "settling_time_s": 1.8}]
     loop = [{"plant": "v1", "disk_margin": 0.5}, {"plant": "v2", "disk_margin": 0.2}]
-    out = verdict(rows, {"s": {"settling_time_s": 2.0}}, loop_rows=loop, loop_limits={"min_disk_margin": 0.25})
+    out = verdict(rows, {"s": {"settling_time_s": 2.0}}, loop_rows=loop,
+                  loop_limits={"min_disk_margin": 0.25})
     assert not out["pass"]
     assert out["failed"] == [{"requirement": "min_disk_margin", "scenario": "loop", "plant": "v2",
                               "value": 0.2, "limit": 0.25, "ratio": 1.25}]
