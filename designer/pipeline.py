@@ -831,7 +831,8 @@ def _scenarios_and_limits(cfg, values, derived, models, sigma, srule, wbw, brule
 
 def requirement_rows(limits: dict, rules: dict) -> list[dict]:
     """``validation.requirements``: one ``{requirement, scenario, limit, sense, rule}`` per limit;
-    ``scenario`` is None for the loop requirements (every vertex of the deployed loop), ``limit``
+    ``scenario`` is "loop" for the loop requirements (every vertex of the deployed loop, as the
+    verdict's failures name them), ``limit``
     None for a requirement switched off, ``sense`` "max" (value <= limit) or "min"."""
     rows = []
     for sc, reqs in limits["scenarios"].items():
@@ -839,7 +840,7 @@ def requirement_rows(limits: dict, rules: dict) -> list[dict]:
             rows.append({"requirement": name, "scenario": sc, "limit": lim, "sense": "max",
                          "rule": rules["scenarios"][sc].get(name, "")})
     for name, lim in limits["loop"].items():
-        rows.append({"requirement": name, "scenario": None, "limit": lim,
+        rows.append({"requirement": name, "scenario": "loop", "limit": lim,
                      "sense": "min" if name.startswith("min_") else "max",
                      "rule": rules["loop"].get(name, "")})
     return rows
@@ -1045,7 +1046,16 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
             "dead_time_s": m.dead_time_s}
     return DesignResult(models=tuple(models), models_doc=models_doc, synthesis_doc=synthesis_doc,
                         gains_doc=gains, validation_doc=validation, ok=failure is None, failure=failure,
-                        timings=prog.timings, warnings=tuple(warns), name=cfg.get("name"))
+                        timings=prog.timings, warnings=tuple(warns), name=_design_name(cfg))
+
+
+def _design_name(cfg: DesignConfig) -> str | None:
+    """The config's ``name``; when left at its default, the name of the folder that holds the
+    config file (``data/families/servo/config.toml``: "servo")."""
+    name = cfg.get("name")
+    if name == "design" and cfg.source is not None and cfg.source.parent.name:
+        return cfg.source.parent.name
+    return name
 
 
 def _units(values) -> dict:

@@ -528,13 +528,30 @@ def _unit_of(r: D.Requirement, un: D.Units) -> str:
             "u/y": f"{un.input}/{un.output}" if un.gain() else ""}.get(kind, "")
 
 
-#: metric columns shown per scenario kind in the per-vertex table
+#: metric columns shown per scenario kind in the per-vertex table (validation.json v2 names;
+#: the earlier names are read through :data:`_LEGACY`)
 _VERTEX_COLUMNS = {
-    "step": ("rejection_time_s", "overshoot_percent", "max_error", "final_error",
+    "step": ("settling_time_s", "overshoot_percent", "peak_error", "final_error",
              "control_tv", "saturated_fraction", "noise_to_control_gain"),
-    "sine": ("error_amplitude", "rms_error", "control_tv", "saturated_fraction",
+    "sine": ("peak_error", "rms_error", "control_tv", "saturated_fraction",
              "noise_to_control_gain"),
 }
+#: v2 metric / requirement name -> the names earlier artifacts used for it, per scenario kind
+_LEGACY = {"step": {"settling_time_s": ("rejection_time_s",), "peak_error": ("max_error",)},
+           "sine": {"settling_time_s": ("rejection_time_s",), "peak_error": ("error_amplitude",)}}
+
+
+def _metric(m: Mapping, name: str, kind: str) -> Any:
+    """``m[name]``, else the first earlier name of it that ``m`` holds."""
+    for k in (name, *_LEGACY[kind].get(name, ())):
+        if m.get(k) is not None:
+            return m.get(k)
+    return None
+
+
+def _current_name(name: str, kind: str) -> str:
+    """The v2 name of a metric or requirement given under an earlier name."""
+    return next((new for new, old in _LEGACY[kind].items() if name in old), name)
 
 
 def _vertex_table(ctrl: str, metrics: list[Mapping], scenarios: list[Mapping],
@@ -554,11 +571,11 @@ def _vertex_table(ctrl: str, metrics: list[Mapping], scenarios: list[Mapping],
         sname = text(s.get("name"))
         kind = "sine" if s.get("kind") == "sine" else "step"
         cols = [c for c in _VERTEX_COLUMNS[kind]
-                if any(m.get(c) is not None for m in rows_m if text(m.get("scenario")) == sname)]
+                if any(_metric(m, c, kind) is not None for m in rows_m
+                       if text(m.get("scenario")) == sname)]
         if not cols:
             continue
-        limits = {_METRIC_OF.get(r.requirement, r.requirement): r for r in reqs
-                  if r.scenario in ("", sname)}
+        limits = {_current_name(r.requirement, kind): r for r in reqs if r.scenario in ("", sname)}
         failed_plants = {p for _, _, p in failed_keys}
         plants = []
         for m in rows_m:
@@ -576,9 +593,9 @@ def _vertex_table(ctrl: str, metrics: list[Mapping], scenarios: list[Mapping],
                                      + (" " + _small("interior") if D.kind_of(p, kinds) ==
                                         "interior" else ""))]
             for c in cols:
-                val = num(m.get(c), allow_inf=True)
+                val = num(_metric(m, c, kind), allow_inf=True)
                 r = limits.get(c)
-                bad = any((req, sname, p) in failed_keys for req in (c, *_ALIASES.get(c, ())))
+                bad = any((req, sname, p) in failed_keys for req in (c, *_LEGACY[kind].get(c, ())))
                 if r is not None and r.limit is not None and val is not None:
                     bad = bad or (val > r.limit if r.sense == "max" else val < r.limit)
                 txt = "—" if val is None else _fnum(val, 3)
@@ -595,14 +612,10 @@ def _vertex_table(ctrl: str, metrics: list[Mapping], scenarios: list[Mapping],
     return Html("".join(out))
 
 
-#: requirement name -> the metric (validation.metrics column) it limits, when they differ
-_METRIC_OF = {"peak_error": "max_error", "settling_time_s": "rejection_time_s"}
-_ALIASES = {"max_error": ("peak_error",), "rejection_time_s": ("settling_time_s",)}
-
-_STEP_ROWS = (("rejection_time_s", "Disturbance rejection time [s]"),
+_STEP_ROWS = (("settling_time_s", "Disturbance rejection time [s]"),
               ("overshoot_percent", "Percentage overshoot [%]"),
               ("control_tv", "Control total variation"))
-_SINE_ROWS = (("error_amplitude", "Error amplitude"),
+_SINE_ROWS = (("peak_error", "Error amplitude"),
               ("rms_error", "RMS error"),
               ("control_tv", "Control total variation"))
 
@@ -646,14 +659,16 @@ def _diverged(val: Mapping, ctrl: str, scen: str) -> int | None:
 def _comparison_table(val: Mapping, scen: Mapping, controllers: list[str], n: int,
                       un: D.Units) -> Html:
     name = text(scen.get("name"))
-    rows_def = _SINE_ROWS if scen.get("kind") == "sine" else _STEP_ROWS
+    kind = "sine" if scen.get("kind") == "sine" else "step"
+    rows_def = _SINE_ROWS if kind == "sine" else _STEP_ROWS
     rows = []
     for field, label in rows_def:
-        unit = {"error_amplitude": un.output, "rms_error": un.output,
+        unit = {"peak_error": un.output, "rms_error": un.output,
                 "control_tv": un.input}.get(field, "")
         cells: list[Any] = [label + (f" [{unit}]" if unit else "")]
         for c in controllers:
-            st = _stat(val, c, name, field)
+            st = next((x for x in (_stat(val, c, name, f) for f in (field, *_LEGACY[kind].get(field, ())))
+                       if x is not None), None)
             cells.append("—" if st is None else f"{_fnum(st[0], 3)} ({_fnum(st[1], 3)})")
         rows.append(cells)
     rows.append(["Diverged runs"] + [_fnum(_diverged(val, c, name)) for c in controllers])

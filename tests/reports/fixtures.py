@@ -297,7 +297,8 @@ def _validation(models: list[dict], rng: np.random.Generator) -> dict:
                     and m["scenario"] == s["name"]]
             entry = {"controller": c["name"], "scenario": s["name"], "diverged_count": 0,
                      "runs": len(rows)}
-            for f in ("rejection_time_s", "error_amplitude", "control_tv"):
+            for f in ("rejection_time_s", "settling_time_s", "error_amplitude", "peak_error",
+                      "control_tv"):
                 v = np.array([r[f] for r in rows])
                 entry[f] = {"median": float(np.median(v)), "worst": float(np.max(v))}
             summary.append(entry)

@@ -367,7 +367,7 @@ def test_rfl_section_shows_the_design_beside_the_thesis_choice(full, stub_drawin
 def test_validation_verdict_per_controller_and_infinite_worst_case(full, stub_drawing):
     val = full["validation"]
     val["verdict"]["RFL"] = {"diverged": 2, "runs": 14, "ok": False}
-    val["summary"][0]["rejection_time_s"]["worst"] = "inf"
+    val["summary"][0]["settling_time_s"]["worst"] = "inf"
     doc = build_report(full)
     c = _parse(doc)
     (rows,) = [t["rows"] for t in c.tables if t["rows"] and t["rows"][0][-1] == "verdict"]
@@ -496,7 +496,7 @@ def test_verdict_section_leads_with_the_worst_plant_then_vertices_then_medians(f
     assert vertices <= plants
     assert any(r[0].startswith("interior 2") for r in first[1:])  # it failed: shown
     # the rejection-time limit applies to the step table: header names it
-    assert "rejection time (≤ 2.5)" in first[0]
+    assert "settling time (≤ 2.5)" in first[0]  # the fixture's rejection_time_s, by its v2 name
 
 
 def test_requirements_and_derived_defaults_are_listed_with_their_rules(full, stub_drawing):
