@@ -912,7 +912,19 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
 
     ``progress`` (from :func:`progress_display`) prints one line per stage; None is silent.
     ``models`` (identified models of ``cfg.recordings``) skips the identification (sweeps).
+    On a machine whose numba cache does not hold the validation kernel yet, it is compiled in a
+    background process meanwhile (:mod:`designer.simulation.warmup`).
     """
+    from .simulation import warmup
+
+    compiling = warmup.start()
+    try:
+        return _run_design(cfg, progress, models, compiling)
+    finally:
+        compiling.close()
+
+
+def _run_design(cfg, progress, models, compiling) -> DesignResult:
     from . import budget
     from .defaults import derive_defaults, loop_requirements
     from .simulation.scenarios import interior_plants, run_validation_suite
@@ -988,6 +1000,7 @@ def run_design(cfg: DesignConfig, *, progress: _Progress | None = None, models=N
         gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
                                 rfl)
         with prog.stage("closed-loop validation"):
+            compiling.wait()
             plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
                                      seed=values["validation.seed"])
             loop_rows = {"lmi": rob_rows} if rob_rows else {}
