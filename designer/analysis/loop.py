@@ -466,19 +466,14 @@ def certify_vertices(M_vertices, *, loop: str = "the sampled closed loop", plant
 
 def _certify_affine(Ms, loop, plant_set, solver, *, methods, check_points=CHECK_POINTS) -> LoopCertificate:
     t0 = time.perf_counter()
-    v, n, _ = Ms.shape
+    v = Ms.shape[0]
     plant_set = plant_set or _default_plant_set(v)
-    rho_v = tuple(float(x) for x in _radius(Ms))
-    rho_chk, lam_chk, n_chk = spectral_radius_on_grid(_affine(Ms), v, check_points)
-    base = dict(loop=loop, plant_set=plant_set, n_vertices=v, order=n, vertex_spectral_radius=rho_v,
-                check_max_spectral_radius=rho_chk, check_points=n_chk)
+    base, refuted = _screen(_affine(Ms), Ms, loop, plant_set, check_points, t0)
+    if refuted is not None:
+        return refuted
+    rho_chk, n_chk = base["check_max_spectral_radius"], base["check_points"]
     caught: list[str] = []
     attempts: list[dict] = []
-    if max(rho_v) >= 1.0 or rho_chk >= 1.0:
-        k = int(np.argmax(rho_v))
-        lam = np.eye(v)[k] if max(rho_v) >= rho_chk else lam_chk
-        rho = max(max(rho_v), rho_chk)
-        return _refuted(base, lam, rho, attempts, caught, t0)
     s = _balancing(Ms)
     Mt = _scaled(Ms, s)
     if "a" in methods:
@@ -563,12 +558,13 @@ def _partition(Ms: np.ndarray, solver: str, caught: list, max_pieces: int = PART
     [(P, min_eig_rel, max_decrease_rel, weights (k, v))], "counterexample": (λ, ρ)}``.
     """
     v = Ms.shape[0]
+    M_of = _affine(Ms)
     queue = [np.eye(v)]
     done: list = []
     solves = 0
     while queue:
         W = queue.pop(0)
-        Mp = np.tensordot(W, Ms, axes=(1, 0))
+        Mp = M_of(W)
         if solves >= max_pieces:
             return {"status": "not verified", "pieces": done,
                     "detail": f"{solves} pieces solved, {len(queue) + 1} still open (budget {max_pieces})"}
@@ -584,7 +580,7 @@ def _partition(Ms: np.ndarray, solver: str, caught: list, max_pieces: int = PART
         d = [(np.linalg.norm(Mp[a] - Mp[b]), a, b) for a, b in combinations(range(W.shape[0]), 2)]
         _, a, b = max(d)
         mid = 0.5 * (W[a] + W[b])
-        rho = float(np.max(np.abs(np.linalg.eigvals(np.tensordot(mid, Ms, axes=(0, 0))))))
+        rho = float(_radius(M_of(mid)))
         if rho >= 1.0:
             return {"status": "refuted", "pieces": done, "counterexample": (mid, rho),
                     "detail": f"the member at weights {np.round(mid, 6).tolist()} has spectral radius "
@@ -593,6 +589,21 @@ def _partition(Ms: np.ndarray, solver: str, caught: list, max_pieces: int = PART
         Wa[a], Wb[b] = mid, mid
         queue += [Wa, Wb]
     return {"status": "verified", "pieces": done, "detail": f"{len(done)} pieces, {solves} solves"}
+
+
+def _screen(M_of, Mv: np.ndarray, loop: str, plant_set: str, check_points: int, t0: float):
+    """Spectral radii of the vertices ``Mv`` (v, n, n) and of a check grid of ``M_of``:
+    ``(base, refuted)`` — the fields every certificate shares, and the refutation when a member
+    has spectral radius >= 1 (else None)."""
+    v, n = Mv.shape[0], Mv.shape[-1]
+    rho_v = tuple(float(x) for x in _radius(Mv))
+    rho_chk, lam_chk, n_chk = spectral_radius_on_grid(M_of, v, check_points)
+    base = dict(loop=loop, plant_set=plant_set, n_vertices=v, order=n, vertex_spectral_radius=rho_v,
+                check_max_spectral_radius=rho_chk, check_points=n_chk)
+    if max(rho_v) < 1.0 and rho_chk < 1.0:
+        return base, None
+    lam = np.eye(v)[int(np.argmax(rho_v))] if max(rho_v) >= rho_chk else lam_chk
+    return base, _refuted(base, lam, max(max(rho_v), rho_chk), [], [], t0)
 
 
 def _refuted(base, lam, rho, attempts, caught, t0) -> LoopCertificate:
@@ -778,16 +789,12 @@ def certify_grid(M_of, n_vertices: int, *, lipschitz: float | None = None, curva
     plant_set = plant_set or f"plant of the family M(λ), λ in the simplex of the {v} vertices"
     Mv = np.asarray(M_of(np.eye(v)), dtype=float)
     n = Mv.shape[-1]
-    rho_v = tuple(float(x) for x in _radius(Mv))
-    rho_chk, lam_chk, n_chk = spectral_radius_on_grid(M_of, v, min(CHECK_POINTS, max_points))
-    base = dict(loop=loop, plant_set=plant_set, n_vertices=v, order=n, vertex_spectral_radius=rho_v,
-                check_max_spectral_radius=rho_chk, check_points=n_chk)
+    base, refuted = _screen(M_of, Mv, loop, plant_set, min(CHECK_POINTS, max_points), t0)
+    if refuted is not None:
+        return refuted
+    rho_chk, n_chk = base["check_max_spectral_radius"], base["check_points"]
     caught: list[str] = []
     attempts: list[dict] = []
-    if max(rho_v) >= 1.0 or rho_chk >= 1.0:
-        k = int(np.argmax(rho_v))
-        lam = np.eye(v)[k] if max(rho_v) >= rho_chk else lam_chk
-        return _refuted(base, lam, max(max(rho_v), rho_chk), attempts, caught, t0)
     diam1 = float(v // 2)  # TV diameter of a grid simplex at N = 1
     gap = max(0.25 * (1.0 - rho_chk), 1e-12)
     if resolution:
