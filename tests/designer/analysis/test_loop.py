@@ -276,3 +276,48 @@ def test_zoh_and_loop_bounds_hold_on_random_points():
         interp = np.tensordot(mu, fam.M_of(corners), axes=(1, 0))
         err = np.linalg.norm(fam.M_of(mu @ corners) - interp, 2, axis=(1, 2))
         assert np.all(err <= 0.5 * fam.curvature * 1.0 ** 2)  # cell diameter ⌊3/2⌋/1 = 1
+
+
+# ---------------------------------------------------------------------------------------
+# (c) partition of the simplex
+# ---------------------------------------------------------------------------------------
+#: Two Schur-stable 2x2 loops (similar to 0.96 and 0.93 rotations in skewed bases) whose
+#: segment is stable — its largest spectral radius on a 20001-point grid is below 0.98 — but
+#: which share no common quadratic Lyapunov function and no parameter-dependent one of (b).
+PARTITION_PAIR = np.array([[[0.958465, -0.104119], [0.423051, 0.937415]],
+                           [[-1.458323, -1.635027], [2.313922, 2.011956]]])
+
+
+def test_partition_proves_a_stable_segment_without_a_common_form():
+    from designer.analysis.loop import certify_vertices, common_quadratic, parameter_dependent
+
+    lam = np.linspace(0.0, 1.0, 20001)
+    dense = max(np.max(np.abs(np.linalg.eigvals(x * PARTITION_PAIR[0] + (1 - x) * PARTITION_PAIR[1])))
+                for x in lam)
+    assert dense < 0.98  # the independent reference: every member is stable
+    assert not common_quadratic(PARTITION_PAIR).proved
+    assert not parameter_dependent(PARTITION_PAIR).proved
+    cert = certify_vertices(PARTITION_PAIR)
+    assert cert.proved and cert.method == "partition"
+    pieces = [np.array(w) for w in cert.grid["pieces"]]
+    # the pieces cover the segment: their weight intervals tile [0, 1]
+    spans = sorted((min(w[:, 0]), max(w[:, 0])) for w in pieces)
+    assert spans[0][0] == 0.0 and spans[-1][1] == 1.0
+    assert all(a[1] == b[0] for a, b in zip(spans, spans[1:], strict=False))
+    # each piece's own form decreases at the piece's vertex loops (re-checked here)
+    for W, P in zip(pieces, cert.P, strict=True):
+        for M in np.tensordot(W, PARTITION_PAIR, axes=(1, 0)):
+            assert np.max(np.linalg.eigvalsh(M.T @ P @ M - P)) < 0
+
+
+def test_a_segment_with_an_unstable_member_is_refuted_not_partitioned():
+    from designer.analysis.loop import certify_vertices
+
+    # both vertices stable, their midpoint not: max |eig(0.5 (M1 + M2))| = 1.45
+    M1 = np.array([[0.0, 2.4], [0.0, 0.5]])
+    M2 = np.array([[0.5, 0.0], [2.4, 0.0]])
+    assert max(np.max(np.abs(np.linalg.eigvals(M))) for M in (M1, M2)) < 1
+    cert = certify_vertices(np.array([M1, M2]))
+    assert not cert.proved and cert.method == "refuted"
+    w = cert.counterexample["weights"]
+    assert np.max(np.abs(np.linalg.eigvals(w[0] * M1 + w[1] * M2))) >= 1.0
