@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["start", "is_cached", "run_tiny_loop"]
+__all__ = ["start", "is_cached", "tiny_case", "run_tiny_loop"]
 
 #: Longest the validation waits for the background compilation, s (it then compiles itself).
 WAIT_S = 120.0
@@ -72,15 +72,14 @@ def start() -> _Handle:
     return _Handle(proc)
 
 
-def run_tiny_loop() -> None:
-    """One 10-sample closed loop of two first-order plants with an LMI-form controller."""
+def tiny_case():
+    """``(model, gains_doc)``: a first-order sampled plant and an uncertified design document
+    for it (LMI-form and RFL controllers), enough for :func:`simulate_lti_batch`."""
     import numpy as np
 
     from designer.control import deploy
     from designer.control.laws import chain_gains, rfl_section
     from identification.sampled import SampledModel
-
-    from .closed_loop import simulate_lti_batch
 
     m = SampledModel.from_discrete([[0.9]], [[0.1]], [[1.0]], [[0.0]], 0.01)
     aug = m.augmented()[0].shape[0]
@@ -91,6 +90,16 @@ def run_tiny_loop() -> None:
            "sensor": {"y_min": -10.0, "y_max": 10.0}, "plant_basis": {"description": "warm-up"},
            "lmi": {"status": "certified", "domain": "discrete", "controller": sec},
            "rfl": {**rfl, "status": "uncertified"}}
+    return m, doc
+
+
+def run_tiny_loop() -> None:
+    """One 10-sample closed loop of two first-order plants with the LMI-form controller."""
+    import numpy as np
+
+    from .closed_loop import simulate_lti_batch
+
+    m, doc = tiny_case()
     # two plants and a disturbance signal: the (S, N) broadcasts of a design (layout "A")
     simulate_lti_batch([m, m], doc, kind="lmi", t_final=0.1, output_disturbance=np.full(10, 0.1),
                        noise_std=0.01)
