@@ -197,12 +197,12 @@ def _reduce(cfg: DesignConfig, models):
 def choose_domain(values: dict, models) -> tuple[str, str]:
     """``(domain, reason)``: the configured domain, or the automatic choice with its reason.
 
-    The automatic choice is the discrete domain: the deployed controller is discrete, and a
-    design at its sample time (models resampled to it, dead time as delay states, z-plane
-    regions) is certified on exactly the polytope of the sampled models. The continuous domain
-    (Tustin models and s-plane regions, the thesis's path) is used when the config asks for it;
-    its deployed loop is certified on the convex hull of the sampled vertices and, by a grid with
-    explicit bounds, on the sampled images of the continuous polytope.
+    The automatic choice starts in the discrete domain: the deployed controller is discrete, and
+    a design at its sample time (models resampled to it, dead time as delay states, z-plane
+    regions) works on exactly the polytope of the sampled models. :func:`_lmi_in_domain` may
+    still switch to the continuous domain (Tustin models and s-plane regions, the thesis's path)
+    when the discrete design is not proved or does not meet the loop requirements; either way
+    the deployed loop is certified on the convex hull of the sampled vertex models.
     """
     dom = values["lmi.domain"]
     if dom != "auto":
@@ -213,6 +213,47 @@ def choose_domain(values: dict, models) -> tuple[str, str]:
     if delayed:
         reason += f", and model(s) {', '.join(delayed)} have dead time, kept exactly as delay states"
     return "discrete", reason
+
+
+def _lmi_in_domain(cfg, models, values, domain, derived, domain_rule, prog, loop_limits):
+    """The tuned LMI design in ``domain``; with ``lmi.domain = "auto"`` (discrete first), also in
+    the continuous domain when no discrete design is proved and meets the loop requirements, the
+    better one kept (:func:`_rank`).
+
+    Returns
+    -------
+    (domain, values, derived, tuned, domain_rule)
+        Of the design kept.
+    """
+    from .defaults import derive_defaults
+
+    dt = values["controller.dt"]
+    auto = values["lmi.domain"] == "auto"
+    tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits,
+                       stop_if_unreliable=auto and domain == "discrete")
+    if not (auto and domain == "discrete" and not tuned.meets(loop_limits)):
+        return domain, values, derived, tuned, domain_rule
+    stopped = len(tuned.history) == 1 and _numerically_unreliable(tuned.res)
+    prog.note("no discrete-domain design is proved and meets the loop requirements"
+              + (f" (synthesis {tuned.res.status}: solver accuracy)" if stopped else "")
+              + "; the continuous domain as well")
+    c_values, c_derived = derive_defaults(cfg, models, domain="continuous")
+    c_tuned = _tuned_lmi(cfg, models, c_values, "continuous", c_derived, prog, loop_limits)
+    if stopped and not c_tuned.meets(loop_limits):
+        prog.note("the remaining discrete-domain steps")
+        values, derived = derive_defaults(cfg, models, domain="discrete")
+        derived.set("lmi.domain", "discrete", domain_rule)
+        tuned = _tuned_lmi(cfg, models, values, "discrete", derived, prog, loop_limits)
+    if _rank(c_tuned, loop_limits) <= _rank(tuned, loop_limits):
+        return domain, values, derived, tuned, domain_rule
+    domain_rule = (f"automatic: at dt = {dt:g} s the discrete-domain design "
+                   + ("was numerically unreliable (its poles crowd z = 1, where the solver's "
+                      "tolerances are coarse)" if stopped else
+                      "did not meet the loop requirements with a proved loop")
+                   + "; the continuous design (Tustin models, s-plane regions) does better, "
+                     "and its deployed loop is certified on the hull of the sampled vertex models")
+    c_derived.set("lmi.domain", "continuous", domain_rule)
+    return "continuous", c_values, c_derived, c_tuned, domain_rule
 
 
 def _num(x):
@@ -945,31 +986,8 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         dt = values["controller.dt"]
         loop_limits, loop_rules = loop_requirements(values)
         with prog.stage(f"LMI synthesis ({domain}), observer and the deployed loop"):
-            auto = values["lmi.domain"] == "auto"
-            tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits,
-                               stop_if_unreliable=auto and domain == "discrete")
-            if auto and domain == "discrete" and not tuned.meets(loop_limits):
-                stopped = len(tuned.history) == 1 and _numerically_unreliable(tuned.res)
-                prog.note("no discrete-domain design is proved and meets the loop requirements"
-                          + (f" (synthesis {tuned.res.status}: solver accuracy)" if stopped else "")
-                          + "; the continuous domain as well")
-                c_values, c_derived = derive_defaults(cfg, models, domain="continuous")
-                c_tuned = _tuned_lmi(cfg, models, c_values, "continuous", c_derived, prog, loop_limits)
-                if stopped and not c_tuned.meets(loop_limits):
-                    prog.note("the remaining discrete-domain steps")
-                    values, derived = derive_defaults(cfg, models, domain="discrete")
-                    derived.set("lmi.domain", "discrete", domain_rule)
-                    tuned = _tuned_lmi(cfg, models, values, "discrete", derived, prog, loop_limits)
-                if _rank(c_tuned, loop_limits) > _rank(tuned, loop_limits):
-                    domain, values, derived, tuned = "continuous", c_values, c_derived, c_tuned
-                    domain_rule = (f"automatic: at dt = {dt:g} s the discrete-domain design "
-                                   + ("was numerically unreliable (its poles crowd z = 1, where the solver's "
-                                      "tolerances are coarse)" if stopped else
-                                      "did not meet the loop requirements with a proved loop")
-                                   + "; the continuous design (Tustin models, s-plane regions) does better, "
-                                     "and its deployed loop is certified on the hull of the sampled vertex "
-                                     "models")
-                    derived.set("lmi.domain", domain, domain_rule)
+            domain, values, derived, tuned, domain_rule = _lmi_in_domain(
+                cfg, models, values, domain, derived, domain_rule, prog, loop_limits)
         poly, res, obs, section = tuned.poly, tuned.res, tuned.obs, tuned.section
         cert, Ms = tuned.cert, tuned.Ms
         labels = poly.labels
