@@ -1,7 +1,8 @@
 """The plant-family recordings (data/families/) are reproducible and consistent with truth.json.
 
 References used (none of them is the project's package code, nor the generators' ARX code):
-- the generators themselves, re-run with their seeds (byte-identical files);
+- the generators themselves, re-run with their seeds (the same settings exactly, the same numbers
+  to the last printed digit);
 - ``tests/families/truth.py`` (state-space, Van Loan matrix exponential, delay buffer), checked
   here against a fine-grid ODE integration (scipy ``solve_ivp``, DOP853, on a *different*
   realization: the transposed, observable canonical form) of the continuous plant with its dead
@@ -64,8 +65,60 @@ def _recording(family, name, kind):
 # ----------------------------------------------------------------------------------------------
 # files
 # ----------------------------------------------------------------------------------------------
+#: Relative agreement of a regenerated truth.json number with the committed one. The generators
+#: print 12 significant digits of double-precision results (matrix exponentials, polynomial
+#: roots, least squares) whose last bits depend on the numpy / scipy / BLAS build; 1e-9 leaves a
+#: condition amplification of ~1e6 ulp and is still six orders below any figure a test reads.
+TRUTH_RTOL = 1e-9
+#: CSVs hold 7 significant digits: a regenerated value may round the other way at the last one.
+CSV_DIGITS = 7
+
+
+def _assert_same_numbers(new, old, where: str, scale: float = 0.0) -> None:
+    """``new`` equals ``old`` (parsed JSON): keys, strings, integers and booleans exactly (the
+    seeds, sizes and settings the generator was given), floats within :data:`TRUTH_RTOL` of the
+    larger of their own magnitude and their sibling list's (``scale``)."""
+    assert type(new) is type(old) or {type(new), type(old)} <= {int, float}, where
+    if isinstance(old, dict):
+        assert sorted(new) == sorted(old), f"{where}: keys differ"
+        for k in old:
+            _assert_same_numbers(new[k], old[k], f"{where}.{k}")
+    elif isinstance(old, list):
+        assert len(new) == len(old), f"{where}: length {len(new)} != {len(old)}"
+        nums = [abs(v) for v in _flat(old) if isinstance(v, float)]
+        sib = max(nums, default=0.0)
+        for i, (a, b) in enumerate(zip(new, old, strict=True)):
+            _assert_same_numbers(a, b, f"{where}[{i}]", max(scale, sib))
+    elif isinstance(old, float) or isinstance(new, float):
+        tol = TRUTH_RTOL * max(abs(old), abs(new), scale)
+        assert abs(new - old) <= tol, f"{where}: {new!r} != {old!r} (tolerance {tol:.3g})"
+    else:
+        assert new == old, f"{where}: {new!r} != {old!r}"
+
+
+def _flat(x):
+    if isinstance(x, list):
+        for v in x:
+            yield from _flat(v)
+    else:
+        yield x
+
+
+def _csv_tolerance(values: np.ndarray, quantum: float) -> np.ndarray:
+    """One unit in the last printed digit of each value, or one quantum of the reading (a
+    regenerated value may round to the neighbouring quantization level at a boundary)."""
+    mag = np.abs(values)
+    unit = np.where(mag > 0, 10.0 ** (np.floor(np.log10(np.where(mag > 0, mag, 1.0))) - (CSV_DIGITS - 1)),
+                    0.0)
+    return np.maximum(1.000001 * unit, quantum)
+
+
 @pytest.mark.parametrize("family", FAMILY_NAMES)
 def test_generator_reproduces_the_committed_files(family, tmp_path):
+    """Re-running ``generate.py`` with its own seed writes the same files: the same names, the
+    same settings and sizes exactly, and the same numbers up to the last printed digit (bytes
+    are not compared: the last bits of floating-point results differ across numpy / scipy
+    releases and machines)."""
     folder = FAMILIES / family
     subprocess.run([sys.executable, str(folder / "generate.py"), str(tmp_path)], check=True,
                    capture_output=True, timeout=300)
@@ -74,14 +127,34 @@ def test_generator_reproduces_the_committed_files(family, tmp_path):
     expected = sorted(["truth.json"] + [r["path"] for p in truth["payloads"].values()
                                         for r in p["recordings"].values()])
     assert written == expected
+    _assert_same_numbers(json.loads((tmp_path / "truth.json").read_text()), truth, family)
+    quanta = {r["path"]: p["noise"]["quantum"] for p in truth["payloads"].values()
+              for r in p["recordings"].values()}
     for fname in written:
-        new, old = (tmp_path / fname).read_bytes(), (folder / fname).read_bytes()
-        if new != old and fname.endswith(".csv"):  # a last-digit flip on another platform
-            a = np.loadtxt(tmp_path / fname, delimiter=",", skiprows=1)
-            b = np.loadtxt(folder / fname, delimiter=",", skiprows=1)
-            np.testing.assert_allclose(a, b, rtol=1e-12, atol=0, err_msg=fname)
-        else:
-            assert new == old, f"{family}/{fname} differs from a fresh run of generate.py"
+        if not fname.endswith(".csv"):
+            continue
+        new_head = (tmp_path / fname).read_text().splitlines()[0]
+        assert new_head == (folder / fname).read_text().splitlines()[0], fname
+        a = np.loadtxt(tmp_path / fname, delimiter=",", skiprows=1)
+        b = np.loadtxt(folder / fname, delimiter=",", skiprows=1)
+        assert a.shape == b.shape, fname
+        tol = _csv_tolerance(b, 0.0)
+        tol[:, -1] = _csv_tolerance(b[:, -1], quanta[fname])  # the reading is quantized
+        bad = np.abs(a - b) > tol
+        assert not bad.any(), (f"{family}/{fname}: {int(bad.sum())} value(s) differ beyond the last "
+                               f"printed digit, first at row {int(np.argwhere(bad)[0][0]) + 1}")
+
+
+def test_truth_comparison_detects_a_changed_number():
+    """The tolerant comparison still fails on a real change (and passes on a last-digit flip)."""
+    old = {"a": [1.0, 2.5e-3, 7], "b": "x"}
+    _assert_same_numbers({"a": [1.0 + 1e-12, 2.5e-3, 7], "b": "x"}, old, "t")
+    for new in ({"a": [1.0 + 1e-6, 2.5e-3, 7], "b": "x"}, {"a": [1.0, 2.5e-3, 8], "b": "x"},
+                {"a": [1.0, 2.5e-3, 7], "b": "y"}, {"a": [1.0, 2.5e-3], "b": "x"}):
+        with pytest.raises(AssertionError):
+            _assert_same_numbers(new, old, "t")
+    np.testing.assert_allclose(_csv_tolerance(np.array([1.234567, 98.76543, 0.0]), 0.0),
+                               1.000001 * np.array([1e-6, 1e-5, 0.0]), rtol=1e-12)
 
 
 @pytest.mark.parametrize(("family", "name", "kind"), RECORDING_CASES)
