@@ -288,3 +288,46 @@ def truth_doc(*, family, title, seed, payloads, notes=None):
         "notes": notes or [],
         "payloads": payloads,
     })
+
+
+# ----------------------------------------------------------------------------------------------
+# rig-like noise: sensor noise and quantization only (no equation error), extra logged columns
+# ----------------------------------------------------------------------------------------------
+SENSOR_NOISE_MODEL = (
+    "output error, as a real sensor gives it: y[k] = quantize(y0 + y_plant[k] + v[k], quantum), "
+    "where y_plant is the noise-free response of the truth to u - u0 from rest, v is white "
+    "Gaussian sensor noise with std sensor_std (independent of u), and quantize rounds to a "
+    "multiple of quantum (0: none). There is no equation error (equation_error_std = 0): "
+    "A(q)(y - y0) = B(q)(u - u0) + A(q)(v + quantization error), so the ARX equation error is "
+    "coloured by A(q) and least squares is not consistent."
+)
+CLOSED_LOOP_SENSOR_NOISE_MODEL = (
+    "output error in closed loop: the true output obeys A(q)(y_true[k] - y0) = B(q)(u[k] - u0) "
+    "exactly (the sampled truth driven by the recorded input, from rest at k = 0, no equation "
+    "error); the recorded y[k] = quantize(y_true[k] + v[k], quantum) with v white Gaussian "
+    "sensor noise of std sensor_std (quantum 0: none); the operator's controller sees the "
+    "recorded y[k], so u[k] is correlated with v[k], v[k-1], ..."
+)
+
+
+def write_csv_columns(path: Path, dt, columns: dict, header_comment=None):
+    """Like :func:`write_csv` with any columns after ``time`` (name -> values, in order)."""
+    decimals = max(0, int(np.ceil(-np.log10(dt) - 1e-9)))
+    names = list(columns)
+    values = [np.asarray(columns[k], float) for k in names]
+    n = values[0].size
+    if any(v.size != n for v in values):
+        raise ValueError("columns of different lengths")
+    lines = [f"# {ln}" for ln in header_comment.splitlines()] if header_comment else []
+    lines.append(",".join(["time", *names]))
+    for k in range(n):
+        lines.append(",".join([f"{k * dt:.{decimals}f}", *(fmt(v[k]) for v in values)]))
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def noise_figures(y, y_plant, y0):
+    """Realised noise of a recording ``y`` (absolute) around the noise-free ``y_plant`` (deviation)."""
+    resid = y - y0 - y_plant
+    return {"output_noise_rms": float(np.sqrt(np.mean(resid**2))),
+            "truth_fit_percent": float(100 * (1 - np.linalg.norm(resid) / np.linalg.norm(y - y.mean()))),
+            "noise_free_output_std": float(np.std(y_plant))}
