@@ -40,12 +40,16 @@ from scipy.linalg import expm
 from scipy.signal import tf2ss
 
 __all__ = ["FAMILIES", "FAMILY_NAMES", "TruthPayload", "SampledTruth", "TruePlant", "load_truth",
-           "load_family", "sampled", "simulate", "impulse_response", "arx_polynomials"]
+           "load_family", "sampled", "simulate", "impulse_response", "arx_polynomials", "RIG_NAMES",
+           "recording_columns"]
 
 #: ``data/families`` of this repository.
 FAMILIES = Path(__file__).resolve().parents[2] / "data" / "families"
 #: The families with a ``truth.json``.
 FAMILY_NAMES = ("servo", "thermal", "arm", "unstable")
+#: The rig-like families (sensor noise, closed loop, quantization, mixed sample times; no
+#: equation error), checked by ``tests/families/test_rigs.py``.
+RIG_NAMES = ("conveyor", "level_tank", "air_heater", "mixed_rates")
 
 
 @dataclass(frozen=True)
@@ -229,3 +233,12 @@ def arx_polynomials(p: TruthPayload, dt: float):
     h = impulse_response(p, dt, nb + 5)
     b = np.convolve(a, h)[:nb]
     return a, b
+
+
+def recording_columns(p: TruthPayload, kind: str = "estimation") -> dict[str, np.ndarray]:
+    """Every column of a recording by its header name (e.g. the logged set point ``r``)."""
+    path = p.folder / p.raw["recordings"][kind]["path"]
+    with open(path, encoding="utf-8") as fh:
+        header = next(ln for ln in fh if not ln.startswith("#")).strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, comments="#", ndmin=2)
+    return {name: data[:, i] for i, name in enumerate(header)}
