@@ -366,7 +366,7 @@ def test_mixed_rates_recordings_have_the_documented_sample_times():
     truth = load_family("mixed_rates")
     cfg = tomllib.loads((FAMILIES / "mixed_rates" / "config.toml").read_text(encoding="utf-8"))
     seen = set()
-    for name, p in truth.items():
+    for p in truth.values():
         for kind in ("estimation", "validation"):
             t, _, _ = p.recording(kind)
             dt = float(np.median(np.diff(t)))
