@@ -133,8 +133,10 @@ def test_truth_entry_is_the_stated_physics(family, name):
     if family == "conveyor":  # the static line crosses zero speed at the start voltage
         assert p.y0 == pytest.approx(ph["K_m_s_per_V"] * (p.u0 - ph["u_start_V"]), rel=1e-12)
         assert p.dead_time_s == 0.0
-    if family == "air_heater":  # dead-time dominant at the far position, several samples everywhere
+    if family == "air_heater":  # several samples everywhere, dead-time dominant beyond "near"
         assert p.dead_time_s / p.recording_dt >= 5
+        if name != "near":
+            assert p.dead_time_s > ph["tau1_s"]
         assert p.y0 == pytest.approx(ph["inlet_air_degC"] + ph["K_degC_per_V"] * p.u0)
     # the noise model: sensor noise and quantization only, as documented
     assert p.noise["equation_error_std"] == 0.0
