@@ -30,6 +30,7 @@ from scipy.signal import freqz, lfilter, tf2ss
 from tests.families.truth import (
     FAMILIES,
     FAMILY_NAMES,
+    RIG_NAMES,
     TruePlant,
     arx_polynomials,
     load_family,
@@ -113,7 +114,7 @@ def _csv_tolerance(values: np.ndarray, quantum: float) -> np.ndarray:
     return np.maximum(1.000001 * unit, quantum)
 
 
-@pytest.mark.parametrize("family", FAMILY_NAMES)
+@pytest.mark.parametrize("family", FAMILY_NAMES + RIG_NAMES)
 def test_generator_reproduces_the_committed_files(family, tmp_path):
     """Re-running ``generate.py`` with its own seed writes the same files: the same names, the
     same settings and sizes exactly, and the same numbers up to the last printed digit (bytes
@@ -133,13 +134,14 @@ def test_generator_reproduces_the_committed_files(family, tmp_path):
     for fname in written:
         if not fname.endswith(".csv"):
             continue
-        new_head = (tmp_path / fname).read_text().splitlines()[0]
-        assert new_head == (folder / fname).read_text().splitlines()[0], fname
+        header = (folder / fname).read_text().splitlines()[0]
+        assert (tmp_path / fname).read_text().splitlines()[0] == header, fname
         a = np.loadtxt(tmp_path / fname, delimiter=",", skiprows=1)
         b = np.loadtxt(folder / fname, delimiter=",", skiprows=1)
         assert a.shape == b.shape, fname
         tol = _csv_tolerance(b, 0.0)
-        tol[:, -1] = _csv_tolerance(b[:, -1], quanta[fname])  # the reading is quantized
+        iy = header.split(",").index("y")
+        tol[:, iy] = _csv_tolerance(b[:, iy], quanta[fname])  # the reading is quantized
         bad = np.abs(a - b) > tol
         assert not bad.any(), (f"{family}/{fname}: {int(bad.sum())} value(s) differ beyond the last "
                                f"printed digit, first at row {int(np.argwhere(bad)[0][0]) + 1}")
