@@ -19,6 +19,19 @@ TABLE_5_2_DAMPING = {"no_payload": 0.961, "symmetric": 0.686, "asymmetric": 0.07
 TABLE_C1_DT = 0.05
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _one_blas_thread():
+    """The tests make many thousands of tiny linear-algebra calls (batched 3x3 to 20x20 solves
+    in the norm references and sweeps), where OpenBLAS threads only add overhead: with numpy
+    1.26's OpenBLAS on a loaded 2-core machine a batched solve is 8x slower with two threads
+    (2.35 s vs 0.27 s for 200 x 200 complex 6x6 solves). Results do not depend on the thread
+    count beyond rounding; subprocesses (CLI tests) keep the default."""
+    from identification._blas import single_threaded
+
+    with single_threaded():
+        yield
+
+
 @pytest.fixture
 def platform_data() -> Path:
     return PLATFORM_DATA

@@ -34,6 +34,10 @@ forming it): on a lightly damped peak the plain double-precision value can be of
 
 Module dependencies: numpy and scipy (and the standard-library error types of
 ``identification.errors``; input errors raise ``DimensionError``, a ``ValueError``).
+
+The H∞ norms run with one BLAS thread (:func:`identification._blas.single_threaded`): they
+solve thousands of tiny batched systems, where OpenBLAS threads only add overhead (measured
+with numpy 1.26's OpenBLAS on a loaded 2-core machine: 8× slower with two threads).
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from identification._blas import single_threaded
 from identification.errors import DimensionError  # standard library only
 
 __all__ = [
@@ -403,6 +408,7 @@ def _with_rounding(f: _Gain, upper: float, w_low: float) -> float:
 # --------------------------------------------------------------------------------------------
 # public API
 # --------------------------------------------------------------------------------------------
+@single_threaded()
 def hinf_norm(A, B, C, D, *, rtol: float = HINF_RTOL, max_iter: int = 60) -> float:
     """H∞ norm of a continuous system, as a verified upper bound; ``inf`` if not stable.
 
@@ -456,6 +462,7 @@ def bilinear_to_continuous(A, B, C, D):
     return Ac, Bc, Cc, Dc
 
 
+@single_threaded()
 def hinf_norm_discrete(A, B, C, D, *, rtol: float = HINF_RTOL, max_iter: int = 60) -> float:
     """H∞ norm ``max_θ σ_max(C (e^{jθ} I − A)⁻¹ B + D)`` of a discrete system, as a verified
     upper bound; ``inf`` if not Schur stable (spectral radius >= 1).
