@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
-from .errors import ConfigError, DesignerError
+from .errors import ConfigError, DesignerError, DimensionError
 from .identify import IdentifiedModel, _t, identify
 from .operating_point import estimate_operating_point
 from .order import check_grid, check_orders, select_common_order
@@ -106,16 +106,27 @@ def identify_recordings(
             for r, v, n, s in zip(recs, vals, labels, joint.searches, strict=True)]
 
 
-def models_document(models: Sequence[IdentifiedModel]) -> dict:
-    """The ``models.json`` document (without ``schema_version``, added by the writer)."""
+def models_document(models: Sequence[IdentifiedModel], *, uncertainty: Sequence | None = None) -> dict:
+    """The ``models.json`` document (without ``schema_version``, added by the writer).
+
+    ``uncertainty`` (one :class:`~identification.uncertainty.UncertaintyBound` per model, e.g.
+    of the reduced control models) is written as ``models[i].uncertainty``; by default each
+    model's own bound (the identified model as the control model: covariance and
+    non-parametric terms only).
+    """
     from importlib.metadata import PackageNotFoundError, version
 
     try:
         tool_version = version(TOOL_NAME)
     except PackageNotFoundError:  # running from a source tree
         tool_version = "unknown"
+    from .uncertainty import uncertainty_bounds
+
+    bounds = uncertainty_bounds(models) if uncertainty is None else list(uncertainty)
+    if len(bounds) != len(models):
+        raise DimensionError(f"models document: {len(bounds)} uncertainty bound(s) for {len(models)} model(s)")
     doc = {"tool": {"name": TOOL_NAME, "version": tool_version},
-           "models": [m.to_dict() for m in models]}
+           "models": [{**m.to_dict(), "uncertainty": b.to_dict()} for m, b in zip(models, bounds, strict=True)]}
     joints = [m.joint for m in models if m.joint is not None]
     if joints:
         doc["order_selection"] = joints[0].to_dict()
