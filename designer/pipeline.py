@@ -215,7 +215,7 @@ def choose_domain(values: dict, models) -> tuple[str, str]:
     return "discrete", reason
 
 
-def _lmi_in_domain(cfg, models, values, domain, derived, domain_rule, prog, loop_limits):
+def _lmi_in_domain(cfg, models, values, domain, derived, domain_rule, prog, loop_limits, *, data=None):
     """The tuned LMI design in ``domain``; with ``lmi.domain = "auto"`` (discrete first), also in
     the continuous domain when no discrete design is proved and meets the loop requirements, the
     better one kept (:func:`_rank`).
@@ -230,7 +230,7 @@ def _lmi_in_domain(cfg, models, values, domain, derived, domain_rule, prog, loop
     dt = values["controller.dt"]
     auto = values["lmi.domain"] == "auto"
     tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits,
-                       stop_if_unreliable=auto and domain == "discrete")
+                       stop_if_unreliable=auto and domain == "discrete", data=data)
     if not (auto and domain == "discrete" and not tuned.meets(loop_limits)):
         return domain, values, derived, tuned, domain_rule
     stopped = len(tuned.history) == 1 and _numerically_unreliable(tuned.res)
@@ -238,12 +238,12 @@ def _lmi_in_domain(cfg, models, values, domain, derived, domain_rule, prog, loop
               + (f" (synthesis {tuned.res.status}: solver accuracy)" if stopped else "")
               + "; the continuous domain as well")
     c_values, c_derived = derive_defaults(cfg, models, domain="continuous")
-    c_tuned = _tuned_lmi(cfg, models, c_values, "continuous", c_derived, prog, loop_limits)
+    c_tuned = _tuned_lmi(cfg, models, c_values, "continuous", c_derived, prog, loop_limits, data=data)
     if stopped and not c_tuned.meets(loop_limits):
         prog.note("the remaining discrete-domain steps")
         values, derived = derive_defaults(cfg, models, domain="discrete")
         derived.set("lmi.domain", "discrete", domain_rule)
-        tuned = _tuned_lmi(cfg, models, values, "discrete", derived, prog, loop_limits)
+        tuned = _tuned_lmi(cfg, models, values, "discrete", derived, prog, loop_limits, data=data)
     if _rank(c_tuned, loop_limits) <= _rank(tuned, loop_limits):
         return domain, values, derived, tuned, domain_rule
     domain_rule = (f"automatic: at dt = {dt:g} s the discrete-domain design "
@@ -451,7 +451,7 @@ def _noise_gains(section, triples, dt) -> list[float]:
     return out
 
 
-def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
+def _attempt(rho, models, values, domain, derived, prog, memo=None, data=None) -> _Tuned:
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
 
@@ -462,7 +462,7 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
     if section is None:
         return _Tuned(rho, poly, design_poly, res, obs, None, None, [], [], [])
     vertices = _vertex_models_physical(poly, values, domain)
-    cert, Ms = _loop_certificate(section, vertices, values, domain, poly.labels)
+    cert, Ms = _loop_certificate(section, vertices, values, domain, poly.labels, models=models, data=data)
     triples = _sampled_triples(vertices, dt, domain)
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
     margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False).disk_margin) for t in triples]
@@ -471,13 +471,14 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
 
 
 def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
-               stop_if_unreliable=False) -> _Tuned:
+               stop_if_unreliable=False, data=None) -> _Tuned:
     """LMI design, observer and deployed-loop certificate, tuned where the config leaves it open.
 
     The steps of :data:`TUNING_STEPS` (restricted to the derived knobs: ``polytope.rho``,
     ``lmi.observer.alpha``, ``lmi.region.alpha``) are tried in order until the deployed loop is
-    proved on the polytope and meets the loop requirements (noise-to-control gain, disk margin)
-    on every vertex; the first such design is kept, else the proved design closest to its
+    proved (on the polytope, and with ``data``: with every full-order model and against the
+    uncertainty bound, :func:`_loop_certificate`) and meets the loop requirements
+    (noise-to-control gain, disk margin) on every vertex; the first such design is kept, else the proved design closest to its
     limits, else the certified synthesis whose deployed loop has the smallest vertex spectral
     radius, else the first attempt. ``stop_if_unreliable`` ends the search when its first attempt's
     synthesis failed numerically (:func:`_numerically_unreliable`; the caller changes domain).
@@ -509,7 +510,7 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
         if eff in seen:  # the back-offs make this step the same problem as an earlier one
             tries.append(((rho, fo, fs), seen[eff]))
             continue
-        t = _attempt(rho, models, values, domain, derived, prog, memo)
+        t = _attempt(rho, models, values, domain, derived, prog, memo, data)
         seen[(rho, _effective_specs(values, memo))] = t
         tries.append(((rho, fo, fs), t))
         if stop_if_unreliable and len(tries) == 1 and _numerically_unreliable(t.res):
@@ -518,6 +519,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
             a = t.summary()
             prog.note(f"rho {rho:g}, observer x{fo:g}, loop speed x{fs:g}: synthesis {a['status']}, "
                       f"deployed loop {'proved' if a['proved'] else 'not proved'}"
+                      + ("" if a["proved"] or not getattr(t.cert, "sets", None) else
+                         f" (failed: {', '.join(s.name for s in t.cert.sets if not s.proved) or 'none'})")
                       + (f", noise-to-control gain {a['max_noise_to_control_gain']:.3g} (limit "
                          f"{_fmt_lim(loop_limits.get('noise_to_control_gain'))}), disk margin "
                          f"{a['min_disk_margin']:.3g} (limit {_fmt_lim(loop_limits.get('min_disk_margin'))})"
@@ -683,7 +686,24 @@ _LOOP = ("the sampled output-feedback LMI loop as the runtime runs it ({parts}, 
          "dt = {dt:g} s")
 
 
-def _loop_certificate(section, vertices, values, domain, labels):
+@dataclass(frozen=True)
+class _DataSets:
+    """What the data give beyond the control models: the full-order identified models and each
+    control model's uncertainty bound (:mod:`identification.uncertainty`), in the models' order."""
+
+    full: tuple
+    bounds: tuple
+
+
+def _data_sets(full_models, models, reductions) -> _DataSets:
+    """The full models and the uncertainty bound of each control model against its data."""
+    from identification.uncertainty import uncertainty_bounds
+
+    bounds = uncertainty_bounds(full_models, None if reductions is None else models)
+    return _DataSets(tuple(full_models), tuple(bounds))
+
+
+def _loop_certificate(section, vertices, values, domain, labels, *, models=None, data=None):
     """Proof that the deployed loop is stable on the plant set (:mod:`designer.analysis.loop`).
 
     The certified plant set is, in both domains, the convex hull of the ZOH-sampled vertex
@@ -693,11 +713,18 @@ def _loop_certificate(section, vertices, values, domain, labels):
     another interpolation between the same payloads; ``designer.analysis.loop.certify_grid``
     can check them, at a cost the design does not pay by default.)
 
+    With ``data`` (:class:`_DataSets`) and the control ``models``, the certificate is that of
+    :func:`designer.analysis.data_certificate.data_certificate`: (a) the hull, (b) every
+    full-order identified model sampled at the controller rate, (c) the small-gain test of each
+    control model (sampled at the controller rate) against its uncertainty bound; proved only
+    when all three are.
+
     Returns
     -------
     (cert, Ms)
         The certificate and the closed-loop matrices of the vertices, a list of (n, n) arrays.
     """
+    from .analysis.data_certificate import data_certificate, full_model_stability, robust_stability
     from .analysis.loop import certify_vertices
     from .control.deploy import closed_loop_matrix
 
@@ -709,7 +736,12 @@ def _loop_certificate(section, vertices, values, domain, labels):
     Ms = [closed_loop_matrix(t, section, dt) for t in triples]
     hull = ("plant in the convex hull of the " + str(len(labels)) + " sampled vertex models ("
             + ", ".join(labels) + ")")
-    return certify_vertices(np.array(Ms), loop=loop, plant_set=hull), Ms
+    cert = certify_vertices(np.array(Ms), loop=loop, plant_set=hull)
+    if data is None or models is None:
+        return cert, Ms
+    full = full_model_stability(section, [(m.name, m.sampled(dt)) for m in data.full], dt)
+    robust = robust_stability(section, [(m.name, m.sampled(dt)) for m in models], list(data.bounds), dt)
+    return data_certificate(cert, full, robust), Ms
 
 
 def _robustness(section, plants, values):
@@ -979,6 +1011,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
                 models, notes = _identify(cfg)
         full_models = models
         models, reductions = _reduce(cfg, models)
+        data = _data_sets(full_models, models, reductions)
         domain, domain_rule = choose_domain(cfg.values, models)
         values, derived = derive_defaults(cfg, models, domain=domain)
         derived.set("lmi.domain", domain, domain_rule)
@@ -987,7 +1020,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         loop_limits, loop_rules = loop_requirements(values)
         with prog.stage(f"LMI synthesis ({domain}), observer and the deployed loop"):
             domain, values, derived, tuned, domain_rule = _lmi_in_domain(
-                cfg, models, values, domain, derived, domain_rule, prog, loop_limits)
+                cfg, models, values, domain, derived, domain_rule, prog, loop_limits, data=data)
         poly, res, obs, section = tuned.poly, tuned.res, tuned.obs, tuned.section
         cert, Ms = tuned.cert, tuned.Ms
         labels = poly.labels
@@ -1065,7 +1098,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
     synthesis_doc["domain_rule"] = domain_rule
     if cert is not None:
         synthesis_doc["deployed_loop"] = cert.to_dict()
-    models_doc = models_document(full_models)
+    models_doc = models_document(full_models, uncertainty=data.bounds)
     models_doc["units"] = _units(values)
     for entry, m, info in zip(models_doc["models"], models, reductions or [None] * len(models), strict=True):
         entry["control_model"] = {
@@ -1121,7 +1154,8 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
         "lmi": lmi,
         "rfl": rfl,
         "certificate": {"lmi": None if cert is None else {
-            "proved": proved, "method": cert.method, "statement": cert.statement},
+            "proved": proved, "method": cert.method, "statement": cert.statement,
+            **({"sets": cert.sets_dicts()} if hasattr(cert, "sets_dicts") else {})},
             "rfl": None},
         "provenance": _provenance(cfg, values, models),
     }
