@@ -33,6 +33,7 @@ __all__ = [
     "pole_zero_figure",
     "bode_figure",
     "model_data_figure",
+    "uncertainty_figure",
     "spread_figure",
     "region_figure",
     "observer_figure",
@@ -646,6 +647,52 @@ def model_data_figure(model: Mapping, *, index: int = 0,
            "it).")
     return _fig(f"model-data-{index}", f"{name}: model vs data", cap, panels, height=5.6,
                 height_ratios=[1.0, 1.0, 0.55], legend="below")
+
+
+def uncertainty_figure(model: Mapping, *, index: int = 0) -> Figure | None:
+    """One model's uncertainty bound ``|W(jω)|`` (relative error of its control model).
+
+    Reads ``model.uncertainty.{frequency_rad_s, relative_bound, components, band_rad_s, rule}``:
+    the bound as a thick line, its components (reduction, covariance, non-parametric estimate)
+    as thin ones, the excited band shaded and 100 % (where the data stop informing the bound)
+    dashed; relative values on a log axis.
+    """
+    m = d(model)
+    u = d(m.get("uncertainty"))
+    w, bound = _pair(u.get("frequency_rad_s"), u.get("relative_bound"))
+    ok = (w > 0) & (bound > 0)
+    if ok.sum() < 2:
+        return None
+    name = _name(m, index)
+    items: list[dict] = []
+    band = as_float_array(u.get("band_rad_s"))
+    if band.size == 2 and np.all(np.isfinite(band)) and band[1] > band[0] > 0:
+        items.append({"type": "vspan", "lo": float(band[0]), "hi": float(band[1]), "color": PALETTE[2],
+                      "alpha": 0.10, "label": "excited band"})
+    comps = d(u.get("components"))
+    for k, (key, lab) in enumerate((("reduction", "reduction |G_full − G_c|/|G_c|"),
+                                    ("covariance", "model covariance"),
+                                    ("nonparametric", "Welch estimate + confidence radius"))):
+        cw, cy = _pair(u.get("frequency_rad_s"), comps.get(key))
+        sel = (cw > 0) & (cy > 0)
+        if sel.sum() >= 2:
+            items.append(_line(cw[sel], cy[sel], color=PALETTE[k + 3], width=0.9, label=lab,
+                               gid=f"uncertainty-{key}"))
+    items.append(_line(w[ok], bound[ok], color=PALETTE[0], width=1.8, label="bound |W| (envelope)",
+                       gid="uncertainty-bound"))
+    items.append({"type": "hline", "value": 1.0, "color": LIMIT, "style": "--", "width": 0.8,
+                  "label": "100 %"})
+    lim = _lim(np.log10(_finite(bound[ok], np.array([1.0]))), pad=0.08)
+    ylim = [10 ** (lim[0] - 0.3), 10 ** (lim[1] + 0.1)] if lim else None
+    panels = [{"title": "relative error bound of the control model", "ylabel": "|W| (1 = 100 %)",
+               "xlabel": "frequency [rad/s]", "xlog": True, "ylog": True, "items": items,
+               "xlim": [float(w[ok][0]), float(w[ok][-1])], "ylim": ylim}]
+    rule = text(u.get("rule"), 400)
+    cap = (f"Uncertainty bound of model {name}: the frequency-wise relative error of its control model "
+           "that the data support, used as the weight of the robust-stability test (|W T| < 1). "
+           + (f"Rule: {rule}." if rule else ""))
+    return _fig(f"uncertainty-{index}", f"{name}: uncertainty bound", cap, panels, height=3.2,
+                legend="below")
 
 
 def spread_figure(models: Sequence[Mapping], *, units: D.Units | None = None) -> Figure | None:

@@ -1059,6 +1059,7 @@ def _section_models(art: Mapping, figs: _Figures) -> Html:
         fig = F.model_data_figure(m, index=i, units=un)
         any_est = any_est or fig is not None
         parts.append(figs.add(fig))
+        parts.append(figs.add(F.uncertainty_figure(m, index=i)))
     if not any_est:
         parts.append(_missing("models.json holds no non-parametric estimates (models[i]."
                               "spectral): the models cannot be compared with their data."))
@@ -1139,8 +1140,17 @@ def _section_lmi(art: Mapping, figs: _Figures) -> Html:
                             caption="What was certified, stage by stage"))
     cert = d(d(d(art.get("gains")).get("certificate")).get("lmi"))
     if cert:
-        parts.append(_table(["certificate", "value"], _kv_rows(cert), cls="kv",
+        parts.append(_table(["certificate", "value"], _kv_rows(cert, skip=("sets",)), cls="kv",
                             caption="Certificate of the deployed loop (gains.json)"))
+        rows = [[text(x.get("name")), text(x.get("plant_set"), 300),
+                 "proved" if x.get("proved") else "NOT proved", text(x.get("method"), 120),
+                 _fnum(x.get("worst")) + (f" ({text(x.get('worst_at'), 80)})" if x.get("worst_at") else "")]
+                for x in (d(e) for e in (cert.get("sets") or []) if isinstance(e, Mapping))]
+        if rows:
+            parts.append(_table(["set", "plants", "result", "method", "worst"], rows, cls="sets",
+                                caption="Sets of plants the certificate covers: (a) the hull of the control "
+                                        "models, (b) the full-order identified models, (c) the uncertainty "
+                                        "bound (worst: spectral radius, or max |W T|)"))
     ctrl = d(lmi.get("controller"))
     if ctrl:
         integ = d(ctrl.get("integrator"))
