@@ -24,12 +24,15 @@ control model (:mod:`identification.uncertainty`). :func:`data_certificate` join
 The frequency test is verified on a grid, with an explicit bound between grid points
 (:func:`weighted_peak`): for ``M(z) = C (zI − A)⁻¹ B + D`` and ``R_k = (z_k I − A)⁻¹``, the
 resolvent identity ``R(z) = R_k + (z_k − z) R_k R(z)`` gives, for ``|z − z_k| <= δ`` with
-``δ ‖R_k‖₂ < 1``,
+``δ ‖R_k‖₂ < 1`` (applied twice: ``R(z) = R_k + (z_k − z) R_k² + (z_k − z)² R_k² R(z)``),
 
-    ``|M(z) − M(z_k)| <= δ ‖C R_k‖₂ ‖R_k B‖₂ / (1 − δ ‖R_k‖₂)``.
+    ``|M(z) − M(z_k)| <= δ |C R_k² B| + δ² ‖C R_k‖₂ ‖R_k‖₂ ‖R_k B‖₂ / (1 − δ ‖R_k‖₂)``.
 
 The norms are taken in the state basis balanced by an exact power-of-two diagonal similarity
-(``M`` does not change). Each cell between neighbouring grid angles is covered from both ends (``δ = 2 sin(h/4)`` for a
+(``M`` does not change). Where the loop is far from normal the resolvent norms are large and
+this bound is poor; then the global Lipschitz bound ``|M(θ) − M(θ_k)| <= L |θ − θ_k|`` with
+``L = ‖C (zI − A)⁻² B‖∞`` (the verified H∞ norm of the cascade,
+:func:`designer.analysis.norms.hinf_norm_discrete`) is used where it is smaller. Each cell between neighbouring grid angles is covered from both ends (``δ = 2 sin(h/4)`` for a
 cell of width ``h`` rad); ``|W|`` is interpolated log-linearly between its table points, which
 are grid points, so its largest value on a cell is at one of the cell's ends. Cells whose bound
 reaches 1 are bisected, up to :data:`MAX_GRID_POINTS` points; a grid point with ``|W M| >= 1``
@@ -197,7 +200,7 @@ def full_model_stability(section: dict, plants, dt: float) -> SetResult:
 
 
 def _resolvent_data(A, B, C, D, theta):
-    """``M(e^{jθ})``, ``‖C R‖₂``, ``‖R B‖₂``, ``‖R‖₂`` at the angles ``theta`` (rad/sample)."""
+    """``M(e^{jθ})``, ``|C R² B|``, ``‖C R‖₂ ‖R B‖₂``, ``‖R‖₂`` at the angles ``theta`` (rad/sample)."""
     n = A.shape[0]
     z = np.exp(1j * np.asarray(theta))
     Z = z[:, None, None] * np.eye(n)[None] - A[None]
@@ -207,7 +210,8 @@ def _resolvent_data(A, B, C, D, theta):
     smin = np.linalg.svd(Z, compute_uv=False)[:, -1]
     with np.errstate(divide="ignore"):
         Rn = np.where(smin > 0, 1.0 / smin, np.inf)
-    return M, np.linalg.norm(CR, axis=1), np.linalg.norm(RB, axis=1), Rn
+    d1 = np.abs(np.sum(CR * RB, axis=1))  # C R (R B): the derivative's magnitude
+    return M, d1, np.linalg.norm(CR, axis=1) * np.linalg.norm(RB, axis=1), Rn
 
 
 def weighted_peak(A, B, C, D, weight, dt: float, *, breaks=(), points: int = GRID_POINTS,
@@ -252,18 +256,20 @@ def weighted_peak(A, B, C, D, weight, dt: float, *, breaks=(), points: int = GRI
     br = np.asarray(breaks, dtype=float).ravel()
     w = np.unique(np.r_[0.0, np.logspace(math.log10(lo), math.log10(nyq), int(points)),
                         br[(br > 0) & (br < nyq)], nyq])
-    vals = {}
-
     def evaluate(ws):
-        M, cr, rb, rn = _resolvent_data(A, B, C, D, ws * dt)
-        W = np.asarray(weight(ws), dtype=float)
-        for i, x in enumerate(ws):
-            vals[float(x)] = (abs(M[i]), cr[i] * rb[i], rn[i], W[i])
+        M, d1, g, rn = _resolvent_data(A, B, C, D, ws * dt)
+        return np.abs(M), d1, g, rn, np.asarray(weight(ws), dtype=float).reshape(ws.shape)
 
-    evaluate(w)
+    m, d1, g, rn, W = evaluate(w)
+    # a global Lipschitz constant of θ ↦ M(e^{jθ}): |dM/dθ| = |C R(z)² B| <= ‖C R² B‖∞, the
+    # verified H∞ norm of the cascade (zI − A)⁻¹ (zI − A)⁻¹ B (robust to a non-normal A, where the
+    # resolvent norms are large)
+    from designer.analysis.norms import hinf_norm_discrete
+
+    A2 = np.block([[A, np.eye(n)], [np.zeros((n, n)), A]])
+    lip = float(hinf_norm_discrete(A2, np.vstack([np.zeros((n, 1)), B]), np.hstack([C, np.zeros((1, n))]),
+                                   np.zeros((1, 1))))
     while True:
-        w = np.array(sorted(vals))
-        m, g, rn, W = (np.array([vals[float(x)][k] for x in w]) for k in range(4))
         sampled = W * m
         k_max = int(np.argmax(sampled))
         if sampled[k_max] >= 1.0:
@@ -273,8 +279,10 @@ def weighted_peak(A, B, C, D, weight, dt: float, *, breaks=(), points: int = GRI
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             def side(i):
                 den = 1.0 - delta * rn[i]
-                return np.where(den > 0, m[i] + delta * g[i] / np.where(den > 0, den, 1.0), np.inf)
-            cell_m = np.maximum(side(slice(None, -1)), side(slice(1, None))) * (1.0 + ROUNDING)
+                return np.where(den > 0, m[i] + delta * d1[i] + delta**2 * g[i] * rn[i] / np.where(den > 0, den, 1.0),
+                                np.inf)
+            cell_m = np.maximum(side(slice(None, -1)), side(slice(1, None)))
+            cell_m = np.minimum(cell_m, np.maximum(m[:-1], m[1:]) + lip * h / 2.0) * (1.0 + ROUNDING)
         cell = np.maximum(W[:-1], W[1:]) * cell_m
         bad = np.flatnonzero(~(cell < 1.0))
         if bad.size == 0:
@@ -282,7 +290,11 @@ def weighted_peak(A, B, C, D, weight, dt: float, *, breaks=(), points: int = GRI
                                 w.size, True, False)
         if w.size + bad.size > max_points:
             return WeightedPeak(float(cell.max()), float(sampled[k_max]), float(w[k_max]), w.size, False, False)
-        evaluate(0.5 * (w[bad] + w[bad + 1]))
+        wn = 0.5 * (w[bad] + w[bad + 1])
+        new = evaluate(wn)
+        order = np.argsort(np.r_[w, wn], kind="stable")
+        w = np.r_[w, wn][order]
+        m, d1, g, rn, W = (np.r_[old, add][order] for old, add in zip((m, d1, g, rn, W), new, strict=True))
 
 
 def robust_stability(section: dict, plants, bounds, dt: float) -> SetResult:

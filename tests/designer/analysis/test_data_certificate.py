@@ -176,3 +176,17 @@ def test_servo_family_is_retuned_or_honestly_not_certified():
         assert sets["full_models"]["proved"] is (not unstable)
         for n in unstable:
             assert f"full-order model '{n}'" in cert["statement"]
+
+
+def test_far_from_normal_loop_is_verified_on_a_small_grid():
+    # M(z) = C (zI − A)⁻¹ B = 1/(z − 0.5)² with a coupling of 1e4: ‖(zI − A)⁻¹‖ ~ 4e4 on the
+    # circle, so the resolvent bound alone cannot cover a cell; the Lipschitz bound does.
+    # Closed form: max |M| = 1/(1 − 0.5)² = 4 at z = 1.
+    A = np.array([[0.5, 1e4], [0.0, 0.5]])
+    B, C, D = np.array([[0.0], [1.0]]), np.array([[1e-4, 0.0]]), np.zeros((1, 1))
+    for scale, ok in ((BELOW, True), (ABOVE, False)):
+        pk = weighted_peak(A, B, C, D, lambda w, c=scale / 4.0: np.full(np.shape(w), c), 1.0)
+        assert pk.verified is ok and pk.refuted is (not ok)
+        assert pk.sampled == pytest.approx(scale, rel=1e-9)
+        if ok:
+            assert pk.points < 5000
