@@ -66,6 +66,9 @@ REFERENCE: list[tuple[str, str, Any, str, str]] = [
      "order of the control model: derived (the lowest within reduction_tol), none, or a number"),
     ("identification.reduction_tol", "float", 0.05, "0..1",
      "largest relative frequency-response error of the reduced model over the excited band"),
+    ("certificate.uncertainty", "str", "required", "required|reported",
+     "the small-gain test of the deployed loop against the data's uncertainty bound: required for a "
+     "certified design, or reported only"),
     ("controller.dt", "auto|float", DERIVED, ">0", "controller sample time, s"),
     ("controller.u_min", "auto|float", DERIVED, "", "actuator lower limit (input units)"),
     ("controller.u_max", "auto|float", DERIVED, "", "actuator upper limit (input units)"),

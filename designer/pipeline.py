@@ -717,7 +717,7 @@ def _loop_certificate(section, vertices, values, domain, labels, *, models=None,
     :func:`designer.analysis.data_certificate.data_certificate`: (a) the hull, (b) every
     full-order identified model sampled at the controller rate, (c) the small-gain test of each
     control model (sampled at the controller rate) against its uncertainty bound; proved only
-    when all three are.
+    when all three are (``certificate.uncertainty = "reported"``: (c) reported, not required).
 
     Returns
     -------
@@ -741,7 +741,8 @@ def _loop_certificate(section, vertices, values, domain, labels, *, models=None,
         return cert, Ms
     full = full_model_stability(section, [(m.name, m.sampled(dt)) for m in data.full], dt)
     robust = robust_stability(section, [(m.name, m.sampled(dt)) for m in models], list(data.bounds), dt)
-    return data_certificate(cert, full, robust), Ms
+    return data_certificate(cert, full, robust,
+                            require_robust=values.get("certificate.uncertainty", "required") != "reported"), Ms
 
 
 def _robustness(section, plants, values):

@@ -206,10 +206,10 @@ def uncertainty_bound(model, control_model=None, *, band=None) -> UncertaintyBou
                     nonpar[i] = term[sel].max()
             n_bins = int(ok.sum())
     raw = np.fmax(red + cov, nonpar)
-    above = w > hi
-    raw = np.where(above, np.maximum(raw, UNINFORMED_FLOOR), raw)
     raw = np.where(np.isfinite(raw), raw, MAX_BOUND)
-    env = _running_max(w, raw, ENVELOPE_OCTAVES)
+    env = np.maximum(_running_max(w, raw, ENVELOPE_OCTAVES), raw)  # before the floor: the floor
+    above = w > hi                                                 # does not leak into the band
+    raw = np.where(above, np.maximum(raw, UNINFORMED_FLOOR), raw)
     env = np.maximum(env, raw)
     if above.any():  # non-decreasing where the data are silent
         i0 = int(np.argmax(above))

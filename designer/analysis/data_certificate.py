@@ -360,28 +360,36 @@ def _hull_set(cert) -> SetResult:
                      cert.statement)
 
 
-def data_certificate(hull, full: SetResult | None, robust: SetResult | None) -> DataCertificate:
-    """Join the hull's certificate with sets (b) and (c); proved only when all three hold.
+def data_certificate(hull, full: SetResult | None, robust: SetResult | None, *,
+                     require_robust: bool = True) -> DataCertificate:
+    """Join the hull's certificate with sets (b) and (c); proved only when all of them hold.
 
     Parameters
     ----------
     hull : LoopCertificate
     full, robust : SetResult or None
         None when the set was not available (then it is not claimed, and the statement says so).
+    require_robust : bool
+        False: set (c) is reported (in ``sets`` and the statement) but not required
+        (config ``certificate.uncertainty = "reported"``).
     """
     sets = [_hull_set(hull)] + [s for s in (full, robust) if s is not None]
-    proved = all(s.proved for s in sets)
+    proved = all(s.proved for s in sets if require_robust or s.name != "uncertainty")
     missing = [n for n, s in (("full-order models", full), ("uncertainty bound", robust)) if s is None]
     letter = {"hull": "a", "full_models": "b", "uncertainty": "c"}
     parts = [f"({letter.get(s.name, '-')}) {s.statement}" for s in sets]
-    head = "The deployed loop is " + ("certified on every set below" if proved else
-                                      "NOT certified: " + ", ".join(s.name for s in sets if not s.proved)
-                                      + " failed") + ". "
+    failed = [s.name for s in sets if not s.proved]
+    head = "The deployed loop is " + (("certified on every set below" if not failed else
+                                       "certified on the required sets below")
+                                      if proved else "NOT certified: " + ", ".join(failed) + " failed") + ". "
     statement = head + " ".join(p if p.endswith(".") else p + "." for p in parts)
     if missing:
         statement += " Not checked (not available): " + ", ".join(missing) + "."
+    if robust is not None and not require_robust:
+        statement += (" Set (c) is reported, not required (certificate.uncertainty = \"reported\")"
+                      + ("; it does NOT hold." if not robust.proved else "."))
     if proved:
-        method = hull.method + "".join(f" + {s.name}" for s in sets[1:])
+        method = hull.method + "".join(f" + {s.name}" for s in sets[1:] if s.proved)
     else:
         method = "refuted" if hull.method == "refuted" else "not proved"
     return DataCertificate(hull, tuple(sets), proved, method, statement, tuple(hull.warnings))

@@ -190,3 +190,15 @@ def test_far_from_normal_loop_is_verified_on_a_small_grid():
         assert pk.sampled == pytest.approx(scale, rel=1e-9)
         if ok:
             assert pk.points < 5000
+
+
+def test_a_reported_uncertainty_set_does_not_gate_but_is_stated():
+    section, G_c, _, _ = _design_that_destabilizes_a_full_model()
+    hull = certify_vertices(np.array([closed_loop_matrix(G_c, section, DT)]), plant_set="the control model")
+    full = full_model_stability(section, [("light", G_c)], DT)
+    robust = robust_stability(section, [("light", G_c)], [_constant_bound(1e3, "light")], DT)
+    assert not robust.proved
+    assert not data_certificate(hull, full, robust).proved
+    cert = data_certificate(hull, full, robust, require_robust=False)
+    assert cert.proved and "it does NOT hold" in cert.statement
+    assert [s["proved"] for s in cert.sets_dicts()] == [True, True, False]
