@@ -5,6 +5,8 @@
 * :mod:`designer.analysis.loop` — robust Schur stability of the deployed sampled loop over a
   polytope: common / parameter-dependent Lyapunov LMIs verified in numpy, grid proofs with
   explicit bounds for non-affine (ZOH) families, refutation by an unstable member.
+* :mod:`designer.analysis.data_certificate` — what the data support: the deployed loop with
+  every full-order identified model, and the small-gain test against the uncertainty bound.
 * :mod:`designer.analysis.margins` — classical figures of a discrete SISO loop broken at the
   plant input: gain, phase, delay and disk margins, verified peaks of S, T, KS, curves, poles.
 
@@ -22,6 +24,8 @@ _LAZY = {
     "certify_vertices": "designer.analysis.loop",
     "certify_grid": "designer.analysis.loop",
     "sampled_loop_family": "designer.analysis.loop",
+    "data_certificate": "designer.analysis.data_certificate",
+    "DataCertificate": "designer.analysis.data_certificate",
     "LoopMargins": "designer.analysis.margins",
     "loop_margins": "designer.analysis.margins",
 }
