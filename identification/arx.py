@@ -63,7 +63,7 @@ from ._blas import single_threaded
 from .errors import DimensionError, IdentificationError
 
 __all__ = ["ArxModel", "LaggedProducts", "QRProducts", "fit_arx", "fit_arx_iv", "qr_factor",
-           "ESTIMATORS", "DETERMINATION_LIMIT", "DETERMINATION_Z", "CHUNK_ROWS", "GRAM_RTOL"]
+           "stable_polynomial", "settling_samples", "ESTIMATORS", "STABLE_RADIUS", "IV_RTOL", "DETERMINATION_LIMIT", "DETERMINATION_Z", "CHUNK_ROWS", "GRAM_RTOL"]
 
 #: ARX estimators: least squares, and instrumental variables (consistent under output noise).
 ESTIMATORS = ("ls", "iv")
@@ -638,17 +638,159 @@ def fit_arx(
                      rho=sol.determination, cond=sol.cond)
 
 
-def _iv_products(u, y, x, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ) -> None:
+#: Largest pole radius of the auxiliary model that generates the instruments and the prefilter
+#: of the refined IV: roots at or outside it are reflected (1/r̄) and pulled inside it, so the
+#: filters stay stable (an integrator's root at 1 becomes 0.999: a slow but finite memory).
+STABLE_RADIUS = 0.999
+#: Relative parameter change below which the refined IV iteration has converged.
+IV_RTOL = 1e-7
+
+
+def stable_polynomial(poly, *, radius: float = STABLE_RADIUS) -> np.ndarray:
+    """Monic polynomial in q⁻¹ with every root of modulus ``>= radius`` reflected inside.
+
+    Parameters
+    ----------
+    poly : array_like, shape (n + 1,)
+        ``[1, c1, …, c_n]`` (coefficients of powers of q⁻¹).
+    radius : float
+        Largest root modulus kept; a root ``r`` with ``|r| >= 1`` becomes ``1/r̄`` and every
+        root is then scaled to modulus ``<= radius``.
+
+    Returns
+    -------
+    ndarray, shape (n + 1,)
+        The stable polynomial (the input itself when all its roots are inside ``radius``).
+    """
+    poly = np.asarray(poly, dtype=float)
+    if poly.size <= 1:
+        return poly
+    r = np.roots(poly)
+    mod = np.abs(r)
+    if np.all(mod < radius):
+        return poly
+    r = np.where(mod >= 1.0, 1.0 / np.conj(np.where(mod > 0, r, 1.0)), r)
+    mod = np.abs(r)
+    r = np.where(mod >= radius, r * (radius / np.where(mod > 0, mod, 1.0)), r)
+    return np.real(np.poly(r)) * poly[0]
+
+
+#: Condition number of the equilibrated instrument matrix ZᵀΦ beyond which it is singular
+#: (its smallest singular direction is then rounding: 1e-14 relative, near eps).
+IV_COND_LIMIT = 1e14
+
+
+#: Relative size of the prefilter's impulse response below which its start-up transient is over.
+SETTLING_RTOL = 1e-10
+
+
+def settling_samples(den, *, limit: int, rtol: float = SETTLING_RTOL) -> int:
+    """Samples after which the impulse response of ``1/den(q)`` stays below ``rtol`` of its peak.
+
+    Parameters
+    ----------
+    den : array_like, shape (n + 1,)
+        Stable monic denominator in powers of q⁻¹.
+    limit : int
+        Largest value returned (a very slow filter is cut off there).
+    """
+    from scipy.signal import lfilter
+
+    den = np.asarray(den, dtype=float)
+    if den.size <= 1 or limit <= 0:
+        return 0
+    imp = np.zeros(int(limit) + 1)
+    imp[0] = 1.0
+    h = np.abs(lfilter([1.0], den, imp))
+    big = np.flatnonzero(h > rtol * h.max())
+    return int(min(limit, big[-1] + 1)) if big.size else 0
+
+
+def _at_rest_filter(den, x) -> np.ndarray:
+    """``x / den(q)`` started at rest at the first sample: as if ``x(k) = x(0)`` for ``k < 0``.
+
+    The prefilter of a record that starts at its operating point then has no start-up
+    transient (filtering from zero state would add ``x(0)/den`` impulse responses, which on a
+    slow plant dominate the sums for hundreds of samples).
+    """
+    from scipy.signal import lfilter, lfilter_zi
+
+    den = np.asarray(den, dtype=float)
+    if den.size <= 1:
+        return np.asarray(x, dtype=float) / den[0]
+    zi = lfilter_zi([1.0], den) * x[0]
+    return lfilter([1.0], den, x, zi=zi)[0]
+
+
+def _fill_signals(out, signals, cols, start: int, stop: int) -> None:
+    """Rows ``start..stop-1`` of ``[Φ(cols), target]`` from named signals.
+
+    ``signals`` maps ``"y"``, ``"u"``, ``"1"`` (the, possibly filtered, constant column) and
+    ``"target"`` to arrays of shape (N,); a ``"y"`` column is ``−y(k−i)``.
+    """
+    for j, (sig, lag) in enumerate(cols):
+        src = signals[sig]
+        if sig == "y":
+            np.negative(src[start - lag : stop - lag], out=out[:, j])
+        else:
+            out[:, j] = src[start - lag : stop - lag]
+    out[:, len(cols)] = signals["target"][start:stop]
+
+
+def _iv_products(phi_sig, z_sig, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ) -> None:
     """Accumulate ZᵀΦ, Zᵀy, ZᵀZ over blocks of rows (in place)."""
     for start in range(k0, N, CHUNK_ROWS):
         stop = min(start + CHUNK_ROWS, N)
         m = stop - start
         F, Z = buf_phi[:m], buf_z[:m]
-        _fill(F, u, y, cols, start, stop)
-        _fill(Z, u, x, cols, start, stop)
+        _fill_signals(F, phi_sig, cols, start, stop)
+        _fill_signals(Z, z_sig, cols, start, stop)
         ZtPhi += Z[:, :p].T @ F[:, :p]
         Zty += Z[:, :p].T @ F[:, p]
         ZtZ += Z[:, :p].T @ Z[:, :p]
+
+
+def _iv_step(model, work, *, prefilter: bool):
+    """One (refined) IV solve from the current model: ``(θ, cov, loss, σ², N_eq)``, or None when
+    the instrument matrix is singular (see :func:`fit_arx_iv`)."""
+    from scipy.signal import lfilter
+
+    u, y, ones, cols, k0, N, p, buf_phi, buf_z = work
+    A = stable_polynomial(model.A_poly)
+    L = A if prefilter else np.ones(1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        forced = lfilter(model.B_poly, [1.0], u) + model.offset
+        x = _at_rest_filter(A, forced)
+        uf, yf, xf, cf = (_at_rest_filter(L, s) for s in (u, y, x, ones))
+    if not all(np.all(np.isfinite(s)) for s in (uf, yf, xf, cf)):  # pragma: no cover - A is stable
+        return None
+    kb = k0 + settling_samples(A, limit=N // 4)  # the start-up transients are left out
+    n_eq = N - kb
+    ZtPhi = np.zeros((p, p))
+    Zty = np.zeros(p)
+    ZtZ = np.zeros((p, p))
+    phi_sig = {"y": yf, "u": uf, "1": cf, "target": yf}
+    z_sig = {"y": xf, "u": uf, "1": cf, "target": yf}
+    with single_threaded():
+        _iv_products(phi_sig, z_sig, cols, kb, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ)
+    # equilibrate before solving (columns of very different scales)
+    d = np.sqrt(np.abs(np.diag(ZtZ)))
+    d = np.where(d > 0, d, 1.0)
+    Ms = ZtPhi / np.outer(d, d)
+    if not np.all(np.isfinite(Ms)) or np.linalg.cond(Ms) > IV_COND_LIMIT:
+        return None
+    theta = np.linalg.solve(Ms, Zty / d) / d
+    loss = 0.0
+    for start in range(kb, N, CHUNK_ROWS):
+        stop = min(start + CHUNK_ROWS, N)
+        F = buf_phi[: stop - start]
+        _fill_signals(F, phi_sig, cols, start, stop)
+        r = F[:, p] - F[:, :p] @ theta
+        loss += float(r @ r)
+    sigma2 = loss / max(n_eq - p, 1)
+    inv = np.linalg.inv(Ms) / np.outer(d, d)
+    cov = sigma2 * inv @ ZtZ @ inv.T
+    return theta, cov, loss, sigma2, n_eq
 
 
 def fit_arx_iv(
@@ -660,25 +802,49 @@ def fit_arx_iv(
     nk: int,
     dt: float,
     estimate_offset: bool = False,
-    iterations: int = 3,
+    iterations: int = 20,
     label: str = "data",
     names: tuple[str, str] = ("u", "y"),
 ) -> ArxModel:
-    """Instrumental-variable ARX estimate, consistent when the noise is not equation error.
+    """Refined instrumental-variable estimate of ``B/A``, consistent under white sensor noise.
 
     Least squares is biased when the output carries white sensor noise (the regressors
-    ``y(k−i)`` are then correlated with the equation error). The IV estimate replaces them, as
-    instruments, by the noise-free simulated output ``x = B(q)/A(q) u`` of the current model
-    (Söderström & Stoica, *System Identification*, ch. 8): start from least squares, then
-    ``iterations`` refinements ``θ = (ZᵀΦ)⁻¹ Zᵀy``. Standard errors from the IV covariance
-    ``σ² (ZᵀΦ)⁻¹ ZᵀZ (ZᵀΦ)⁻ᵀ`` (white-noise approximation). The products are accumulated
-    over blocks of rows (memory of one block, not the N × p regressor).
+    ``y(k−i)`` are then correlated with the equation error). This is the simplified refined IV
+    (SRIV) of Young (*Recursive Estimation and Time-Series Analysis*, 2nd ed., ch. 7; Söderström
+    & Stoica, *System Identification*, ch. 8): starting from least squares, each iteration
 
-    Parameters are those of :func:`fit_arx`; ``iterations >= 1``.
+    1. makes the current ``Â`` stable (:func:`stable_polynomial`: roots reflected inside the unit
+       circle; the *auxiliary model*, so an unstable intermediate estimate can never make the
+       instruments diverge, which is what made the basic IV refuse over-damped, noisy records);
+    2. simulates the noise-free output ``x = (B̂ u(k−nk) + ĉ)/Â`` (the instruments);
+    3. prefilters ``u``, ``y``, ``x`` and the constant by ``1/Â`` (the prefilter turns the output
+       error into an approximately white equation error, which is what makes SRIV as accurate as
+       output-error PEM under white sensor noise);
+    4. solves ``θ = (ZᵀΦ)⁻¹ Zᵀ y_f`` with ``Z`` the filtered instruments;
+
+    until the relative change of θ is below :data:`IV_RTOL` or ``iterations`` are done, and
+    returns the iterate of the smallest simulation error (the iteration need not converge
+    monotonically, e.g. on an integrator). The
+    first :func:`settling_samples` of each filter's start-up are left out of the sums. When the
+    prefiltered instrument matrix is singular (a plant with an integrator: ``1/Â`` then has a
+    near-infinite DC gain) the iteration continues without the prefilter (basic IV with the
+    stable auxiliary model's instruments). The standard errors come from the IV covariance
+    ``σ² M⁻¹ ZᵀZ M⁻ᵀ``, ``M = ZᵀΦ`` (``σ²`` the variance of the, filtered, equation error,
+    taken as white). The products are accumulated over blocks of rows (memory of a
+    few signals and one block, not the N × p regressor).
+
+    Parameters are those of :func:`fit_arx`; ``iterations >= 1`` is the largest number of
+    refinements.
+
+    Raises
+    ------
+    IdentificationError
+        As :func:`fit_arx`, or when the instrument matrix is singular (the structure is not
+        identifiable from these data).
     """
     from scipy.signal import lfilter
 
-    if isinstance(iterations, bool) or int(iterations) != iterations or iterations < 1:
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
         raise IdentificationError(f"{label}: iterations must be an integer >= 1, got {iterations!r}")
     model = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset, label=label,
                     names=names)
@@ -688,42 +854,42 @@ def fit_arx_iv(
     cols = structure_columns(na, nb, nk, estimate_offset)
     p = len(cols)
     N = y.size
+    n_eq = N - k0
     buf_phi = np.empty((CHUNK_ROWS, p + 1))
     buf_z = np.empty((CHUNK_ROWS, p + 1))
+    ones = np.ones(N)
+    theta_prev = model.theta
+    work = (u, y, ones, cols, k0, N, p, buf_phi, buf_z)
+    prefiltered = True
+    best = None
     for _ in range(int(iterations)):
-        with np.errstate(over="ignore", invalid="ignore"):
-            x = lfilter(model.B_poly, model.A_poly, u)
-            if estimate_offset:
-                x = x + lfilter([1.0], model.A_poly, np.full(u.size, model.offset))
-        if not np.all(np.isfinite(x)):
-            raise IdentificationError(
-                f"{label}: instrumental variables: the model simulated from na={na}, nb={nb}, nk={nk} "
-                "diverges, so it cannot provide instruments; use the least-squares estimator")
-        ZtPhi = np.zeros((p, p))
-        Zty = np.zeros(p)
-        ZtZ = np.zeros((p, p))
-        with single_threaded():
-            _iv_products(u, y, x, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ)
-        # equilibrate before solving (columns of very different scales)
-        d = np.sqrt(np.abs(np.diag(ZtZ)))
-        d = np.where(d > 0, d, 1.0)
-        try:
-            Ms = ZtPhi / np.outer(d, d)
-            theta = np.linalg.solve(Ms, Zty / d) / d
-            inv = np.linalg.inv(Ms) / np.outer(d, d)
-        except np.linalg.LinAlgError:
+        step_ = _iv_step(model, work, prefilter=prefiltered)
+        if step_ is None and prefiltered:  # e.g. an integrator: 1/Â nearly singular at DC
+            prefiltered = False
+            step_ = _iv_step(model, work, prefilter=False)
+        if step_ is None:
             raise IdentificationError(f"{label}: instrumental variables: singular instrument matrix "
-                                      f"for na={na}, nb={nb}, nk={nk}") from None
-        loss = 0.0
-        for start in range(k0, N, CHUNK_ROWS):
-            stop = min(start + CHUNK_ROWS, N)
-            F = buf_phi[: stop - start]
-            _fill(F, u, y, cols, start, stop)
-            r = F[:, p] - F[:, :p] @ theta
-            loss += float(r @ r)
-        n_eq = N - k0
-        sigma2 = loss / max(n_eq - p, 1)
-        cov = sigma2 * inv @ ZtZ @ inv.T
+                                      f"for na={na}, nb={nb}, nk={nk}: the data cannot separate these "
+                                      "parameters; lower the orders")
+        theta, cov, loss, sigma2, n_eq = step_
         model = _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, loss, sigma2,
                           rho=model.determination, cond=model.cond)
-    return replace(model, estimator="iv")
+        sim = _simulation_loss(model, u, y, k0)
+        if best is None or sim < best[0]:
+            best = (sim, model)
+        step = np.max(np.abs(theta - theta_prev) / np.maximum(np.abs(theta), 1e-12 + np.abs(theta_prev)))
+        theta_prev = theta
+        if step < IV_RTOL:
+            break
+    return replace(best[1], estimator="iv")
+
+
+def _simulation_loss(model, u, y, k0) -> float:
+    """Sum of squared simulation (output) errors of ``model`` on ``k >= k0`` (inf if it diverges)."""
+    from scipy.signal import lfilter
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        ysim = lfilter([1.0], model.A_poly, lfilter(model.B_poly, [1.0], u) + model.offset)
+        e = y[k0:] - ysim[k0:]
+        v = float(e @ e)
+    return v if np.isfinite(v) else np.inf
