@@ -822,9 +822,7 @@ def fit_arx_iv(
        output-error PEM under white sensor noise);
     4. solves ``θ = (ZᵀΦ)⁻¹ Zᵀ y_f`` with ``Z`` the filtered instruments;
 
-    until the relative change of θ is below :data:`IV_RTOL` or ``iterations`` are done, and
-    returns the iterate of the smallest simulation error (the iteration need not converge
-    monotonically, e.g. on an integrator). The
+    until the relative change of θ is below :data:`IV_RTOL` or ``iterations`` are done. The
     first :func:`settling_samples` of each filter's start-up are left out of the sums. When the
     prefiltered instrument matrix is singular (a plant with an integrator: ``1/Â`` then has a
     near-infinite DC gain) the iteration continues without the prefilter (basic IV with the
@@ -861,7 +859,6 @@ def fit_arx_iv(
     theta_prev = model.theta
     work = (u, y, ones, cols, k0, N, p, buf_phi, buf_z)
     prefiltered = True
-    best = None
     for _ in range(int(iterations)):
         step_ = _iv_step(model, work, prefilter=prefiltered)
         if step_ is None and prefiltered:  # e.g. an integrator: 1/Â nearly singular at DC
@@ -874,22 +871,8 @@ def fit_arx_iv(
         theta, cov, loss, sigma2, n_eq = step_
         model = _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, loss, sigma2,
                           rho=model.determination, cond=model.cond)
-        sim = _simulation_loss(model, u, y, k0)
-        if best is None or sim < best[0]:
-            best = (sim, model)
         step = np.max(np.abs(theta - theta_prev) / np.maximum(np.abs(theta), 1e-12 + np.abs(theta_prev)))
         theta_prev = theta
         if step < IV_RTOL:
             break
-    return replace(best[1], estimator="iv")
-
-
-def _simulation_loss(model, u, y, k0) -> float:
-    """Sum of squared simulation (output) errors of ``model`` on ``k >= k0`` (inf if it diverges)."""
-    from scipy.signal import lfilter
-
-    with np.errstate(over="ignore", invalid="ignore"):
-        ysim = lfilter([1.0], model.A_poly, lfilter(model.B_poly, [1.0], u) + model.offset)
-        e = y[k0:] - ysim[k0:]
-        v = float(e @ e)
-    return v if np.isfinite(v) else np.inf
+    return replace(model, estimator="iv")
