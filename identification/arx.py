@@ -121,6 +121,12 @@ class ArxModel:
         Determination ratio ρ (module docstring); ``ρ < 1`` means determined by the data.
     cond : float
         Condition number of the column-scaled regressor ``Φ D⁻¹``.
+    estimator : str
+        How the model was estimated: ``"ls"``, ``"iv"`` (ARX B/A), ``"oe"``, ``"bj"`` (PEM:
+        ``a`` then holds F of ``B/F``, :mod:`identification.pem`), ``"two_stage"`` (closed loop,
+        :mod:`identification.feedback`).
+    noise_model : identification.pem.NoiseModel or None
+        The estimated noise model ``C/D`` of a Box–Jenkins fit (None otherwise).
     """
 
     a: np.ndarray
@@ -141,6 +147,7 @@ class ArxModel:
     estimator: str = "ls"
     determination: float = 0.0
     cond: float = 1.0
+    noise_model: object | None = None
 
     @property
     def n_params(self) -> int:
@@ -183,7 +190,9 @@ class ArxModel:
             "n_samples": self.n_samples,
             "determination": self.determination,
             "cond": self.cond,
-            "solver": "householder_qr",
+            "solver": {"ls": "householder_qr", "iv": "refined_iv"}.get(self.estimator,
+                                                                       "levenberg_marquardt"),
+            **({} if self.noise_model is None else {"noise_model": self.noise_model.to_dict()}),
         }
 
 
@@ -642,8 +651,10 @@ def fit_arx(
 #: of the refined IV: roots at or outside it are reflected (1/r̄) and pulled inside it, so the
 #: filters stay stable (an integrator's root at 1 becomes 0.999: a slow but finite memory).
 STABLE_RADIUS = 0.999
-#: Relative parameter change below which the refined IV iteration has converged.
-IV_RTOL = 1e-7
+#: Parameter change, in standard errors, below which the refined IV iteration has converged
+#: (a change far inside the estimate's own uncertainty; relative changes of poorly determined
+#: coefficients of an oversampled plant fluctuate by percents without meaning).
+IV_RTOL = 1e-2
 
 
 def stable_polynomial(poly, *, radius: float = STABLE_RADIUS) -> np.ndarray:
@@ -822,7 +833,7 @@ def fit_arx_iv(
        output-error PEM under white sensor noise);
     4. solves ``θ = (ZᵀΦ)⁻¹ Zᵀ y_f`` with ``Z`` the filtered instruments;
 
-    until the relative change of θ is below :data:`IV_RTOL` or ``iterations`` are done. The
+    until the change of θ is below :data:`IV_RTOL` standard errors or ``iterations`` are done. The
     first :func:`settling_samples` of each filter's start-up are left out of the sums. When the
     prefiltered instrument matrix is singular (a plant with an integrator: ``1/Â`` then has a
     near-infinite DC gain) the iteration continues without the prefilter (basic IV with the
@@ -871,7 +882,8 @@ def fit_arx_iv(
         theta, cov, loss, sigma2, n_eq = step_
         model = _assemble(theta, cov, na, nb, nk, dt, estimate_offset, n_eq, loss, sigma2,
                           rho=model.determination, cond=model.cond)
-        step = np.max(np.abs(theta - theta_prev) / np.maximum(np.abs(theta), 1e-12 + np.abs(theta_prev)))
+        se = np.sqrt(np.clip(np.diag(cov), 0, None))
+        step = np.max(np.abs(theta - theta_prev) / np.maximum(se, 1e-9 * np.abs(theta) + 1e-300))
         theta_prev = theta
         if step < IV_RTOL:
             break
