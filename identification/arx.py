@@ -717,20 +717,22 @@ def settling_samples(den, *, limit: int, rtol: float = SETTLING_RTOL) -> int:
     return int(min(limit, big[-1] + 1)) if big.size else 0
 
 
-def _at_rest_filter(den, x) -> np.ndarray:
+def _at_rest_filter(den, x, zi_unit=None) -> np.ndarray:
     """``x / den(q)`` started at rest at the first sample: as if ``x(k) = x(0)`` for ``k < 0``.
 
     The prefilter of a record that starts at its operating point then has no start-up
     transient (filtering from zero state would add ``x(0)/den`` impulse responses, which on a
-    slow plant dominate the sums for hundreds of samples).
+    slow plant dominate the sums for hundreds of samples). ``zi_unit`` is
+    ``lfilter_zi([1], den)`` when the caller has it.
     """
     from scipy.signal import lfilter, lfilter_zi
 
     den = np.asarray(den, dtype=float)
     if den.size <= 1:
         return np.asarray(x, dtype=float) / den[0]
-    zi = lfilter_zi([1.0], den) * x[0]
-    return lfilter([1.0], den, x, zi=zi)[0]
+    if zi_unit is None:
+        zi_unit = lfilter_zi([1.0], den)
+    return lfilter([1.0], den, x, zi=zi_unit * x[0])[0]
 
 
 def _fill_signals(out, signals, cols, start: int, stop: int) -> None:
@@ -748,8 +750,8 @@ def _fill_signals(out, signals, cols, start: int, stop: int) -> None:
     out[:, len(cols)] = signals["target"][start:stop]
 
 
-def _iv_products(phi_sig, z_sig, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ) -> None:
-    """Accumulate ZᵀΦ, Zᵀy, ZᵀZ over blocks of rows (in place)."""
+def _iv_products(phi_sig, z_sig, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ, G) -> None:
+    """Accumulate ZᵀΦ, Zᵀy, ZᵀZ and the Gram ``[Φ, y]ᵀ[Φ, y]`` over blocks of rows (in place)."""
     for start in range(k0, N, CHUNK_ROWS):
         stop = min(start + CHUNK_ROWS, N)
         m = stop - start
@@ -759,6 +761,7 @@ def _iv_products(phi_sig, z_sig, cols, k0, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ
         ZtPhi += Z[:, :p].T @ F[:, :p]
         Zty += Z[:, :p].T @ F[:, p]
         ZtZ += Z[:, :p].T @ Z[:, :p]
+        G += F.T @ F
 
 
 def _iv_step(model, work, *, prefilter: bool):
@@ -767,12 +770,15 @@ def _iv_step(model, work, *, prefilter: bool):
     from scipy.signal import lfilter
 
     u, y, ones, cols, k0, N, p, buf_phi, buf_z = work
+    from scipy.signal import lfilter_zi
+
     A = stable_polynomial(model.A_poly)
     L = A if prefilter else np.ones(1)
+    zi = lfilter_zi([1.0], A) if A.size > 1 else None
     with np.errstate(over="ignore", invalid="ignore"):
         forced = lfilter(model.B_poly, [1.0], u) + model.offset
-        x = _at_rest_filter(A, forced)
-        uf, yf, xf, cf = (_at_rest_filter(L, s) for s in (u, y, x, ones))
+        x = _at_rest_filter(A, forced, zi)
+        uf, yf, xf, cf = (_at_rest_filter(L, s, zi if prefilter else None) for s in (u, y, x, ones))
     if not all(np.all(np.isfinite(s)) for s in (uf, yf, xf, cf)):  # pragma: no cover - A is stable
         return None
     kb = k0 + settling_samples(A, limit=N // 4)  # the start-up transients are left out
@@ -780,10 +786,11 @@ def _iv_step(model, work, *, prefilter: bool):
     ZtPhi = np.zeros((p, p))
     Zty = np.zeros(p)
     ZtZ = np.zeros((p, p))
+    G = np.zeros((p + 1, p + 1))
     phi_sig = {"y": yf, "u": uf, "1": cf, "target": yf}
     z_sig = {"y": xf, "u": uf, "1": cf, "target": yf}
     with single_threaded():
-        _iv_products(phi_sig, z_sig, cols, kb, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ)
+        _iv_products(phi_sig, z_sig, cols, kb, N, p, buf_phi, buf_z, ZtPhi, Zty, ZtZ, G)
     # equilibrate before solving (columns of very different scales)
     d = np.sqrt(np.abs(np.diag(ZtZ)))
     d = np.where(d > 0, d, 1.0)
@@ -791,13 +798,10 @@ def _iv_step(model, work, *, prefilter: bool):
     if not np.all(np.isfinite(Ms)) or np.linalg.cond(Ms) > IV_COND_LIMIT:
         return None
     theta = np.linalg.solve(Ms, Zty / d) / d
-    loss = 0.0
-    for start in range(kb, N, CHUNK_ROWS):
-        stop = min(start + CHUNK_ROWS, N)
-        F = buf_phi[: stop - start]
-        _fill_signals(F, phi_sig, cols, start, stop)
-        r = F[:, p] - F[:, :p] @ theta
-        loss += float(r @ r)
+    # residual sum of squares from the Gram: ‖y − Φθ‖² = [−θ; 1]ᵀ G [−θ; 1] (relative rounding
+    # eps·cond², far below the statistical spread of σ²)
+    t1 = np.concatenate([-theta, [1.0]])
+    loss = max(float(t1 @ G @ t1), 0.0)
     sigma2 = loss / max(n_eq - p, 1)
     inv = np.linalg.inv(Ms) / np.outer(d, d)
     cov = sigma2 * inv @ ZtZ @ inv.T

@@ -1,0 +1,536 @@
+"""The estimators behind one interface, and the automatic choice among them on held-out data.
+
+Every estimator is an :class:`Estimator` in :data:`REGISTRY` whose ``fit`` has one signature::
+
+    fit(u, y, *, na, nb, nk, dt, estimate_offset, reference=None) -> ArxModel
+
+so a new one is registered with one line, e.g. ``register(Estimator("subspace", fit_subspace,
+...))``. The returned model's deterministic part is ``B/A`` (ARX) or ``B/F`` (PEM, subspace):
+the same polynomial form, which every downstream stage reads.
+
+Automatic choice (``identification.estimator = "auto"``)
+--------------------------------------------------------
+1. *Feedback*: each recording is tested (:func:`identification.feedback.detect_feedback`).
+   Open loop: the candidates are the registered estimators marked ``open_loop``; closed loop:
+   those marked ``closed_loop`` (consistent under feedback, the two-stage one only with a
+   reference).
+2. *Structure*: ARX least squares keeps the structure of the ARX order search. For the B/F
+   estimators a structure is chosen among small ones (:func:`refine_structure`): under white
+   sensor noise least squares inflates the order and invents dead time, B/F estimators do not.
+3. *Held-out data*: every candidate is fitted on the estimation data and scored on data not
+   used for fitting: the validation recording when given, otherwise the last
+   :data:`HOLDOUT_FRACTION` of the recording (the candidates are then fitted on the first
+   part). Scores: the simulation fit %, the whiteness of the candidate's own one-step
+   prediction errors, and their cross-correlation with the input (in closed loop only with
+   past inputs: the feedback correlates them with later ones by construction).
+4. *Rule*: candidates whose residuals pass both tests on every recording (their noise
+   assumption holds) rank first, then by the mean held-out simulation fit; within
+   :data:`SIMULATION_TIE` points of the best of its group the earlier (simpler) estimator of
+   the registry wins (least squares first). The chosen one is refitted on all the data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .arx import ArxModel, fit_arx, fit_arx_iv, settling_samples, stable_polynomial
+from .errors import ConfigError, DesignerError
+from .validation import fit_percent, residual_tests, simulate_arx
+
+__all__ = ["Estimator", "REGISTRY", "register", "estimator_names", "CandidateScore", "EstimatorChoice",
+           "score_model", "refine_structure", "choose_estimator", "HOLDOUT_FRACTION", "SIMULATION_TIE",
+           "REFINE_NA_MAX", "AUTO"]
+
+#: The automatic choice's name.
+AUTO = "auto"
+#: Final fraction of a recording held back for the comparison when no validation recording is given.
+HOLDOUT_FRACTION = 0.3
+#: Held-out simulation fits (percentage points) closer than this count as a tie, broken for
+#: the simpler estimator (the fit's sampling spread on a few thousand samples is of this size).
+SIMULATION_TIE = 1.0
+#: Largest order of F searched by :func:`refine_structure`.
+REFINE_NA_MAX = 4
+#: BIC difference within which a structure of smaller delay is preferred (2: "not worth more
+#: than a bare mention" on Kass & Raftery's scale).
+DELAY_TIE = 2.0
+#: Refined-IV iterations used to score a structure (the ranking, not the final estimate).
+SCORING_ITERATIONS = 3
+#: Relative size below which the initial-condition transient of a held-out residual is over.
+TRANSIENT_RTOL = 1e-3
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """One estimator of the registry.
+
+    Attributes
+    ----------
+    name : str
+        What ``identification.estimator`` names it.
+    fit : callable
+        ``fit(u, y, *, na, nb, nk, dt, estimate_offset, reference=None) -> ArxModel``.
+    description : str
+        One line for the artifacts and the docs.
+    noise : str
+        The noise assumption under which it is consistent.
+    open_loop, closed_loop : bool
+        Whether the automatic choice tries it on open-loop / closed-loop recordings.
+    needs_reference : bool
+        Whether it needs a recorded reference.
+    bf_structure : bool
+        Whether its structure is chosen by :func:`refine_structure` (B/F estimators) rather
+        than by the ARX order search.
+    """
+
+    name: str
+    fit: Callable[..., ArxModel]
+    description: str
+    noise: str
+    open_loop: bool = True
+    closed_loop: bool = False
+    needs_reference: bool = False
+    bf_structure: bool = True
+
+
+#: name -> Estimator, in the order of preference on ties (simplest first).
+REGISTRY: dict[str, Estimator] = {}
+
+
+def register(estimator: Estimator) -> Estimator:
+    """Add (or replace) an estimator of the registry; returns it."""
+    if not isinstance(estimator, Estimator):
+        raise TypeError(f"register: expected an Estimator, got {type(estimator).__name__}")
+    if estimator.name == AUTO:
+        raise ConfigError(f"register: the name {AUTO!r} is the automatic choice")
+    REGISTRY[estimator.name] = estimator
+    return estimator
+
+
+def estimator_names(*, with_auto: bool = True) -> tuple[str, ...]:
+    """Valid values of ``identification.estimator``."""
+    return ((AUTO,) if with_auto else ()) + tuple(REGISTRY)
+
+
+def _ls(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+    return fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
+
+
+def _iv(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+    return fit_arx_iv(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
+
+
+def _oe(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+    from .pem import fit_oe
+
+    return fit_oe(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
+
+
+def _bj(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+    from .pem import fit_bj
+
+    return fit_bj(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
+
+
+def _two_stage(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+    from .feedback import fit_two_stage
+
+    return fit_two_stage(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset,
+                         reference=reference)
+
+
+register(Estimator("ls", _ls, "ARX least squares (the thesis's method)", "equation error (noise 1/A)",
+                   open_loop=True, closed_loop=True, bf_structure=False))
+register(Estimator("iv", _iv, "refined instrumental variables (SRIV) of B/A", "any noise independent of u",
+                   open_loop=True, closed_loop=False))
+register(Estimator("oe", _oe, "output-error prediction-error method, B/F", "white output (sensor) noise",
+                   open_loop=True, closed_loop=False))
+register(Estimator("bj", _bj, "Box-Jenkins prediction-error method, B/F with noise model C/D",
+                   "noise C/D e (first order)", open_loop=False, closed_loop=True))
+register(Estimator("two_stage", _two_stage, "two-stage closed-loop method: u = S r, then OE on S r",
+                   "any noise (the reference is the instrument)", open_loop=False, closed_loop=True,
+                   needs_reference=True))
+
+
+# ---------------------------------------------------------------------------------------
+# scoring
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CandidateScore:
+    """One candidate estimator scored on held-out data of one recording."""
+
+    method: str
+    na: int
+    nb: int
+    nk: int
+    simulation_percent: float
+    whiteness_ok: bool
+    cross_ok: bool
+    error: str | None = None
+
+    @property
+    def consistent(self) -> bool:
+        """Its residuals pass both tests: the noise assumption of the estimator holds."""
+        return bool(self.error is None and self.whiteness_ok and self.cross_ok)
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "na": self.na, "nb": self.nb, "nk": self.nk,
+                "simulation_percent": self.simulation_percent, "whiteness_ok": self.whiteness_ok,
+                "cross_ok": self.cross_ok, "error": self.error}
+
+
+def _residuals_start(model: ArxModel, n: int) -> int:
+    k0 = max(model.na, model.nk + model.nb - 1)
+    if model.estimator == "ls":
+        return k0
+    return k0 + settling_samples(stable_polynomial(model.A_poly), limit=n // 4, rtol=TRANSIENT_RTOL)
+
+
+def held_out_residuals(model: ArxModel, u, y) -> tuple[np.ndarray, int]:
+    """The model's own one-step prediction errors on data it was not fitted to, and the first
+    sample after the initial-condition transient.
+
+    ARX (``ls``, ``iv``): the equation error ``A y − B u − c``. B/F models: the output error
+    ``y − ŷ_sim`` started from the measured outputs (:func:`identification.validation.
+    simulate_arx` with ``y_init``), filtered by ``D/C`` when there is a noise model.
+    """
+    from scipy.signal import lfilter
+
+    from .pem import prediction_errors
+
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if model.estimator in ("ls", "iv"):
+        e = prediction_errors(model, u, y)
+    else:
+        v = y - simulate_arx(model, u, y_init=y)
+        nm = model.noise_model
+        e = v if nm is None else lfilter(nm.D_poly, nm.C_poly, v)
+    return e, _residuals_start(model, y.size)
+
+
+def score_model(model: ArxModel, u, y, *, closed_loop: bool = False, method: str | None = None) -> CandidateScore:
+    """Held-out scores of a fitted model (module docstring, step 3)."""
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    k0 = max(model.na, model.nk + model.nb - 1)
+    sim = simulate_arx(model, u, y_init=y)
+    pct = fit_percent(y[k0:], sim[k0:])
+    e, s = held_out_residuals(model, u, y)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.all(np.isfinite(e[s:])) and e.size - s > 10
+    if not ok:
+        return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, pct, False, False,
+                              "the model's residuals diverge on the held-out data")
+    t = residual_tests(e[s:], u[s:])
+    if closed_loop:  # only past inputs (lags >= 0): later inputs carry the fed-back noise
+        keep = t.cross_lags >= 0
+        from .validation import _within_band
+
+        cross = _within_band(t.cross_correlation[keep], t.bound)
+    else:
+        cross = t.cross_correlation_ok
+    return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, float(pct),
+                          bool(t.autocorrelation_ok), bool(cross))
+
+
+# ---------------------------------------------------------------------------------------
+# structure of the B/F estimators
+# ---------------------------------------------------------------------------------------
+def _simulation_bic(u, y, na, nb, nk, dt, offset) -> float:
+    """BIC of the output-error criterion of the refined-IV fit of one structure (inf on failure)."""
+    try:
+        m = fit_arx_iv(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset,
+                       iterations=SCORING_ITERATIONS)
+    except DesignerError:
+        return np.inf
+    F = m.A_poly
+    if F.size > 1 and np.any(np.abs(np.roots(F)) >= 1.0):
+        return np.inf
+    k0 = max(na, nk + nb - 1) + settling_samples(F, limit=y.size // 4, rtol=TRANSIENT_RTOL)
+    from scipy.signal import lfilter
+
+    w = lfilter([1.0], F, lfilter(m.B_poly, [1.0], u) + m.offset)
+    e = y[k0:] - w[k0:]
+    N = e.size
+    V = float(e @ e)
+    if not (np.isfinite(V) and V > 0 and N > 0):
+        return np.inf
+    p = na + nb + int(offset)
+    return float(N * np.log(V / N) + p * np.log(N))
+
+
+@dataclass(frozen=True)
+class StructureSearch:
+    """Result of :func:`refine_structure`: the chosen B/F structure and the scored table."""
+
+    selected: tuple[int, int, int]
+    proposal: tuple[int, int, int]
+    delay_scan: tuple[tuple[int, float], ...]
+    table: tuple[tuple[tuple[int, int, int], float], ...]
+
+    def to_dict(self) -> dict:
+        na, nb, nk = self.selected
+        return {"criterion": "bic of the simulation (output) error, refined-IV fits, summed over recordings",
+                "proposal": dict(zip(("na", "nb", "nk"), self.proposal, strict=True)),
+                "selected": {"na": na, "nb": nb, "nk": nk},
+                "delay_scan": [{"nk": k, "score": s} for k, s in self.delay_scan],
+                "candidates": [{"na": s[0], "nb": s[1], "nk": s[2], "score": v}
+                               for s, v in sorted(self.table, key=lambda r: r[1])]}
+
+
+def refine_structure(datasets: Sequence[tuple], proposal, *, estimate_offset: bool = False,
+                     na_max: int = 10, nb_max: int = 10) -> StructureSearch:
+    """A small B/F structure for every recording, scored by the simulation error.
+
+    Under white sensor noise the ARX order search inflates the order and the delay (the
+    equation error is then coloured); an output-error criterion does not. The delay is scanned
+    first with F, B of order 2 (``nk = 0 … proposal nk``), then ``na = 1 … min(proposal na,``
+    :data:`REFINE_NA_MAX` ``)``, ``nb ∈ {na − 1, na, na + 1}``, ``nk`` the scanned delay and one
+    less, each scored by ``N ln(V/N) + p ln N`` of its refined-IV fit's simulation error summed
+    over the recordings; among the structures within :data:`DELAY_TIE` of the best score, those
+    of the smallest delay are kept (noise must not add dead time), and the best of them is
+    chosen. Cost: about 25 short refined-IV fits per recording.
+
+    Parameters
+    ----------
+    datasets : sequence of (u, y, dt)
+    proposal : (int, int, int)
+        The ARX order search's structure.
+    estimate_offset : bool
+    na_max, nb_max : int
+        Grid bounds of the order search.
+    """
+    pna, pnb, pnk = (int(v) for v in proposal)
+
+    def total(na, nb, nk):
+        return float(sum(_simulation_bic(u, y, na, nb, nk, dt, estimate_offset) for u, y, dt in datasets))
+
+    scan = [(nk, total(2, 2, nk)) for nk in range(0, pnk + 1)]
+    finite = [s for s in scan if np.isfinite(s[1])]
+    nk0 = min(finite, key=lambda s: s[1])[0] if finite else pnk
+    table = []
+    for na in range(1, max(1, min(pna, na_max, REFINE_NA_MAX)) + 1):
+        for nb in sorted({max(1, na - 1), na, na + 1}):
+            if nb > nb_max:
+                continue
+            for nk in sorted({max(0, nk0 - 1), nk0}):
+                table.append(((na, nb, nk), total(na, nb, nk)))
+    finite = [t for t in table if np.isfinite(t[1])]
+    if finite:  # the smallest delay whose score is as good (within DELAY_TIE) as the best
+        best = min(t[1] for t in finite)
+        finite = [t for t in finite if t[1] <= best + DELAY_TIE]
+        k_min = min(t[0][2] for t in finite)
+        finite = [t for t in finite if t[0][2] == k_min]
+    sel = min(finite, key=lambda t: t[1])[0] if finite else (pna, pnb, pnk)
+    return StructureSearch(selected=sel, proposal=(pna, pnb, pnk), delay_scan=tuple(scan), table=tuple(table))
+
+
+# ---------------------------------------------------------------------------------------
+# the automatic choice
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EstimatorChoice:
+    """Result of :func:`choose_estimator` (one for a family of recordings).
+
+    Attributes
+    ----------
+    method : str
+        The chosen estimator.
+    structure : (int, int, int)
+        Its (na, nb, nk).
+    reason : str
+    requested : str
+        What the configuration asked for (``"auto"`` or a name).
+    candidates : tuple of tuple of CandidateScore
+        Per recording, every candidate's held-out scores.
+    feedback : tuple of FeedbackTest
+        Per recording.
+    holdout : str
+        What the held-out data were.
+    structure_search : StructureSearch or None
+    """
+
+    method: str
+    structure: tuple[int, int, int]
+    reason: str
+    requested: str
+    candidates: tuple[tuple[CandidateScore, ...], ...] = ()
+    feedback: tuple = ()
+    holdout: str = ""
+    structure_search: StructureSearch | None = None
+    closed_loop_method: str = field(default="")
+
+    def entry(self, i: int) -> dict:
+        """``models[i].estimator`` of recording ``i``."""
+        na, nb, nk = self.structure
+        return {"method": self.method, "requested": self.requested, "reason": self.reason,
+                "structure": {"na": na, "nb": nb, "nk": nk},
+                "holdout": self.holdout,
+                "candidates": [c.to_dict() for c in (self.candidates[i] if self.candidates else ())],
+                "structure_search": None if self.structure_search is None else self.structure_search.to_dict()}
+
+    def closed_loop_entry(self, i: int) -> dict:
+        """``models[i].closed_loop`` of recording ``i``."""
+        fb = self.feedback[i] if self.feedback else None
+        detected = bool(fb is not None and fb.detected)
+        est = REGISTRY.get(self.method)
+        if detected:
+            consistent = bool(est is not None and est.closed_loop)
+            method = (f"{self.method}: " + ("consistent under feedback" if consistent else
+                                             "NOT consistent under feedback (no closed-loop candidate "
+                                             "was usable)"))
+        else:
+            method = f"{self.method}: open-loop recording"
+        return {"detected": detected, "evidence": None if fb is None else fb.evidence(), "method": method}
+
+
+def _split(u, y, r, frac):
+    n = u.size
+    cut = int(round(n * (1 - frac)))
+    rr = (None, None) if r is None else (r[:cut], r[cut:])
+    return (u[:cut], y[:cut], rr[0]), (u[cut:], y[cut:], rr[1])
+
+
+def choose_estimator(
+    datasets: Sequence[tuple],
+    *,
+    proposal,
+    requested: str = AUTO,
+    estimate_offset: bool = False,
+    validation: Sequence[tuple] | None = None,
+    references: Sequence | None = None,
+    fixed_structure: bool = False,
+    na_max: int = 10,
+    nb_max: int = 10,
+) -> EstimatorChoice:
+    """Choose the estimator (and the structure of B/F estimators) for a family (module docstring).
+
+    Parameters
+    ----------
+    datasets : sequence of (u, y, dt)
+        Estimation data of each recording (operating point removed).
+    proposal : (int, int, int)
+        The ARX order search's (or the user's) structure.
+    requested : str
+        ``"auto"`` or an estimator name: a name skips the comparison (the structure is still
+        refined for B/F estimators unless ``fixed_structure``).
+    estimate_offset : bool
+    validation : sequence of (u_val, y_val) or (None, None), optional
+        Validation data per recording; otherwise the last :data:`HOLDOUT_FRACTION` is held back.
+    references : sequence of ndarray or None, optional
+        Recorded reference per recording (estimation data).
+    fixed_structure : bool
+        The user fixed (na, nb, nk): no structure search.
+    na_max, nb_max : int
+
+    Returns
+    -------
+    EstimatorChoice
+    """
+    from .feedback import detect_feedback
+
+    if requested != AUTO and requested not in REGISTRY:
+        raise ConfigError(f"identification.estimator: expected one of {', '.join(estimator_names())}, "
+                          f"got {requested!r}")
+    n = len(datasets)
+    refs = list(references) if references is not None else [None] * n
+    vals = list(validation) if validation is not None else [(None, None)] * n
+    proposal = tuple(int(v) for v in proposal)
+    fb = []
+    for (u, y, dt), r in zip(datasets, refs, strict=True):
+        try:
+            fb.append(detect_feedback(u, y, dt=dt, nk=min(proposal[2], 1),
+                                      reference=r, estimate_offset=estimate_offset))
+        except DesignerError:
+            fb.append(None)
+    closed = any(t is not None and t.detected for t in fb)
+    has_ref = all(r is not None for r in refs)
+    if requested != AUTO:
+        est = REGISTRY[requested]
+        if est.needs_reference and not has_ref:
+            raise ConfigError(f"identification.estimator: {requested!r} needs a reference column in "
+                              "every recording (columns.reference)")
+        search = None
+        structure = proposal
+        if est.bf_structure and not fixed_structure:
+            search = refine_structure(datasets, proposal, estimate_offset=estimate_offset, na_max=na_max,
+                                      nb_max=nb_max)
+            structure = search.selected
+        reason = f"configured (identification.estimator = {requested!r})"
+        if closed and not est.closed_loop:
+            reason += "; feedback was detected, and this estimator is not consistent in closed loop"
+        return EstimatorChoice(requested, structure, reason, requested, feedback=tuple(fb),
+                               structure_search=search)
+    names = [e.name for e in REGISTRY.values()
+             if (e.closed_loop if closed else e.open_loop) and (has_ref or not e.needs_reference)]
+    # held-out data
+    use_val = all(v[0] is not None for v in vals)
+    fits, tests = [], []
+    for (u, y, dt), (uv, yv), r in zip(datasets, vals, refs, strict=True):
+        if use_val:
+            fits.append((u, y, r, dt))
+            tests.append((uv, yv))
+        else:
+            (uf, yf, rf), (ut, yt, _) = _split(np.asarray(u), np.asarray(y),
+                                                None if r is None else np.asarray(r), HOLDOUT_FRACTION)
+            fits.append((uf, yf, rf, dt))
+            tests.append((ut, yt))
+    holdout = ("the validation recordings" if use_val else
+               f"the last {HOLDOUT_FRACTION:.0%} of each recording (the candidates fitted on the rest)")
+    search = None
+    if not fixed_structure and any(REGISTRY[m].bf_structure for m in names):
+        search = refine_structure([(u, y, dt) for u, y, _, dt in fits], proposal,
+                                  estimate_offset=estimate_offset, na_max=na_max, nb_max=nb_max)
+    structures = {m: (search.selected if (search is not None and REGISTRY[m].bf_structure) else proposal)
+                  for m in names}
+    table: list[list[CandidateScore]] = []
+    for (u, y, r, dt), (ut, yt) in zip(fits, tests, strict=True):
+        row = []
+        for m in names:
+            na, nb, nk = structures[m]
+            try:
+                model = REGISTRY[m].fit(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset,
+                                        reference=r)
+                row.append(score_model(model, ut, yt, closed_loop=closed, method=m))
+            except DesignerError as exc:
+                row.append(CandidateScore(m, na, nb, nk, float("-inf"), False, False, str(exc)))
+        table.append(row)
+    method, reason = _rank(names, table, closed)
+    return EstimatorChoice(method, structures[method], reason, AUTO,
+                           candidates=tuple(tuple(r) for r in table), feedback=tuple(fb), holdout=holdout,
+                           structure_search=search)
+
+
+def _rank(names, table, closed) -> tuple[str, str]:
+    """The choice rule (module docstring, step 4) and its reason."""
+    stats = {}
+    for j, m in enumerate(names):
+        scores = [row[j] for row in table]
+        sims = [s.simulation_percent for s in scores]
+        mean = float(np.mean(sims)) if all(np.isfinite(sims)) else float("-inf")
+        stats[m] = (all(s.consistent for s in scores), mean, all(s.error is None for s in scores))
+    usable = [m for m in names if stats[m][2]] or list(names)
+    group = [m for m in usable if stats[m][0]]
+    consistent = bool(group)
+    if not group:
+        group = usable
+    best = max(stats[m][1] for m in group)
+    chosen = next(m for m in group if stats[m][1] >= best - SIMULATION_TIE)  # registry order: simplest first
+    loop = "closed-loop (feedback detected)" if closed else "open-loop"
+    fits = ", ".join(f"{m} {stats[m][1]:.1f} %" for m in names)
+    if consistent:
+        reason = (f"{loop} data; {chosen}'s residuals are white and independent of the input on the "
+                  f"held-out data of every recording")
+        others = [m for m in names if m not in group]
+        if others:
+            reason += f" (not so for {', '.join(others)})"
+    else:
+        reason = (f"{loop} data; no candidate's residuals pass both tests on every recording, so the "
+                  f"best held-out simulation fit decides")
+    reason += f"; held-out simulation fit (mean): {fits}"
+    if chosen != max(group, key=lambda m: stats[m][1]):
+        reason += f"; within {SIMULATION_TIE} points of the best, the simpler estimator is kept"
+    return chosen, reason
