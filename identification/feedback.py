@@ -175,7 +175,8 @@ def fit_two_stage(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset
     if np.ptp(r) == 0:
         raise IdentificationError(f"{label}: the reference is constant, it cannot serve as instrument")
     L = int(min(TWO_STAGE_LAGS, max(1, u.size // 20)))
-    s1 = fit_arx(r, u, na=0, nb=L, nk=0, dt=dt, estimate_offset=estimate_offset, label=label,
+    # stage 1 always carries a constant: the reference is not in deviation from the operating point
+    s1 = fit_arx(r, u, na=0, nb=L, nk=0, dt=dt, estimate_offset=True, label=label,
                  names=("reference", "u"))
     from scipy.signal import lfilter
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .arx import ESTIMATORS, ArxModel, fit_arx, fit_arx_iv
+from .arx import ArxModel, fit_arx
 from .continuous import (
     ModelAnalysis,
     ZohConversion,
@@ -40,7 +40,7 @@ from .order import JointOrderSearch, OrderSearch, check_grid, check_orders, sele
 from .recording import Recording
 from .sampled import SampledModel
 from .spectral import ModelResponse, SpectralEstimate, arx_frequency_response, welch_frf
-from .validation import PREDICTION_STEPS, ValidationResult, validate_model
+from .validation import PREDICTION_STEPS, ValidationResult, fit_percent, residual_tests, validate_model
 
 __all__ = ["IdentifiedModel", "identify", "MAX_TRACE_POINTS", "LOW_FIT_PERCENT", "BODE_POINTS"]
 
@@ -105,6 +105,12 @@ class IdentifiedModel:
         ARX frequency response with its covariance band.
     joint : JointOrderSearch or None
         The common order selection this model took part in.
+    estimator : dict or None
+        ``models[i].estimator``: the method, why it was chosen, the candidates' held-out
+        scores (:meth:`identification.estimators.EstimatorChoice.entry`).
+    closed_loop : dict or None
+        ``models[i].closed_loop``: ``{detected, evidence, method}``
+        (:meth:`identification.estimators.EstimatorChoice.closed_loop_entry`).
     """
 
     name: str
@@ -133,6 +139,8 @@ class IdentifiedModel:
     spectral: SpectralEstimate | None = None
     response: ModelResponse | None = None
     joint: JointOrderSearch | None = None
+    estimator: dict | None = None
+    closed_loop: dict | None = None
 
     @property
     def noise_std(self) -> float:
@@ -179,6 +187,8 @@ class IdentifiedModel:
             "operating_point": {**self.operating_point.to_dict(),
                                 **({} if self.equilibrium is None else self.equilibrium.to_dict())},
             "arx": self.arx.to_dict(),
+            "estimator": self.estimator,
+            "closed_loop": self.closed_loop,
             "order_selection": osel,
             "fit": self.estimation.fit_dict(),
             "residuals": self.estimation.residuals.to_dict(),
@@ -286,6 +296,9 @@ def identify(
     name: str | None = None,
     order_search: OrderSearch | None = None,
     joint: JointOrderSearch | None = None,
+    reference=None,
+    choice=None,
+    choice_index: int = 0,
 ) -> IdentifiedModel:
     """Identify a model from one recording.
 
@@ -298,10 +311,11 @@ def identify(
     operating_point : {"offset", "mean", "linear", "none"}
         See :mod:`identification.operating_point`; ``"offset"`` (joint constant) is the
         default because it does not bias near-integrating plants.
-    estimator : {"ls", "iv"}
-        Least squares, or instrumental variables (:func:`~identification.arx.fit_arx_iv`),
-        which stays consistent when the output carries white sensor noise. The order search
-        always ranks structures by least squares; the selected one is refitted by IV.
+    estimator : str
+        ``"auto"`` or a name of :data:`identification.estimators.REGISTRY` (``"ls"``, ``"iv"``,
+        ``"oe"``, ``"bj"``, ``"two_stage"``, …). The ARX order search proposes the structure;
+        ``"auto"`` compares the candidates on held-out data and B/F estimators get their own
+        small structure search (:func:`identification.estimators.choose_estimator`).
     criterion : {"bic", "aic", "validation"}
         Order-selection criterion (``"validation"`` needs ``validation``).
     na_max, nb_max, nk_max : int
@@ -318,6 +332,12 @@ def identify(
         With fixed orders chosen by a common order selection
         (:func:`identification.order.select_common_order`): this recording's own search and
         the joint result, stored with the model.
+    reference : array_like, shape (N,), optional
+        Recorded reference (set point or dither) of the estimation recording, for the
+        closed-loop estimators.
+    choice : identification.estimators.EstimatorChoice, optional
+        A choice made for a whole family (:func:`identification.io.identify_recordings`); this
+        recording is its entry ``choice_index``. Without it the choice is made here.
 
     Raises
     ------
@@ -330,7 +350,8 @@ def identify(
                          estimator=estimator, criterion=criterion, na_max=na_max, nb_max=nb_max,
                          nk_max=nk_max, validation=validation, prewarp=prewarp,
                          prediction_steps=prediction_steps, name=name, order_search=order_search,
-                         joint=joint, label=label)
+                         joint=joint, label=label, reference=reference, choice=choice,
+                         choice_index=choice_index)
     except DesignerError as exc:
         msg = str(exc)
         if recording.name in msg or (recording.path and recording.path in msg):
@@ -339,14 +360,22 @@ def identify(
 
 
 def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, na_max, nb_max,
-              nk_max, validation, prewarp, prediction_steps, name, order_search, joint, label):
+              nk_max, validation, prewarp, prediction_steps, name, order_search, joint, label,
+              reference, choice, choice_index):
+    from .estimators import REGISTRY, choose_estimator, estimator_names
+
     fixed = [v is not None for v in (na, nb, nk)]
     if any(fixed) and not all(fixed):
         raise ConfigError("identification.na/nb/nk: give all three to fix the ARX structure, or none "
                           "of them")
-    if estimator not in ESTIMATORS:
-        raise ConfigError(f"identification.estimator: expected one of {', '.join(ESTIMATORS)}, got "
-                          f"{estimator!r}")
+    if estimator not in estimator_names():
+        raise ConfigError(f"identification.estimator: expected one of {', '.join(estimator_names())}, "
+                          f"got {estimator!r}")
+    if reference is not None:
+        reference = np.asarray(reference, dtype=float)
+        if reference.shape != recording.u.shape:
+            raise ConfigError(f"reference column: {reference.size} samples for {recording.n_samples} "
+                              "in the recording; expected one per sample")
     names = (recording.columns.get("input", "u"), recording.columns.get("output", "y"))
     notes: list[str] = []
     op = estimate_operating_point(_t(recording, operating_point), recording.u, recording.y,
@@ -378,6 +407,17 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
             y_val=None if val_data is None else val_data[1], label=label, names=names,
         )
         model = search.best
+    if choice is None:
+        choice = choose_estimator(
+            [(u, y, recording.dt)], proposal=(model.na, model.nb, model.nk), requested=estimator,
+            estimate_offset=offset, validation=None if val_data is None else [val_data],
+            references=None if reference is None else [reference], fixed_structure=all(fixed) and joint is None,
+            na_max=na_max, nb_max=nb_max)
+        choice_index = 0
+    c_na, c_nb, c_nk = choice.structure
+    if choice.method != "ls" or (c_na, c_nb, c_nk) != (model.na, model.nb, model.nk):
+        model = REGISTRY[choice.method].fit(u, y, na=c_na, nb=c_nb, nk=c_nk, dt=recording.dt,
+                                            estimate_offset=offset, reference=reference)
     if search is not None:
         s_na, s_nb, s_nk = (model.na, model.nb, model.nk)
         if joint is not None:
@@ -389,17 +429,19 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
             notes.append(
                 f"selected order (na={s_na}, nb={s_nb}, nk={s_nk}) lies on the edge of the search "
                 "grid; widen the grid (identification.na_max / nb_max / nk_max)")
-    if estimator == "iv":
-        model = fit_arx_iv(u, y, na=model.na, nb=model.nb, nk=model.nk, dt=recording.dt,
-                           estimate_offset=offset, label=label, names=names)
+    cl = choice.closed_loop_entry(choice_index)
+    if cl["detected"] and not REGISTRY[choice.method].closed_loop:
+        notes.append(f"feedback detected in the recording ({cl['evidence']['lags_outside']} lag(s) of the "
+                     f"residual-to-later-input correlation outside the 99 % band), but the estimator "
+                     f"{choice.method!r} is not consistent in closed loop")
     if not model.determined:
         notes.append(
             f"the ARX estimate (na={model.na}, nb={model.nb}, nk={model.nk}) is not determined by the "
             f"data: a parameter combination is neither significantly non-zero nor bounded by the rest "
             f"of the estimate (determination ratio {model.determination:.2g} >= 1; the input does not "
             "excite these lags against the noise); lower the orders or use a richer input")
-    est = validate_model(model, u, y, steps=prediction_steps)
-    val = None if val_data is None else validate_model(model, *val_data, steps=prediction_steps)
+    est = _validate(model, u, y, prediction_steps)
+    val = None if val_data is None else _validate(model, *val_data, prediction_steps)
     disc = arx_to_discrete_tf(model.a, model.b, model.nk, model.dt)
     cont = tustin_d2c(disc, prewarp=prewarp)
     canon = controllable_canonical(cont)
@@ -477,4 +519,33 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
         spectral=spectral,
         response=response,
         joint=joint,
+        estimator=choice.entry(choice_index),
+        closed_loop=cl,
+    )
+
+
+def _validate(model: ArxModel, u, y, steps: int) -> ValidationResult:
+    """Fit and residual tests with the model's own noise model: ARX (``ls``, ``iv``) by
+    :func:`~identification.validation.validate_model`; a B/F model's residuals are its output
+    error (filtered by ``D/C`` with a noise model) and its k-step prediction uses its own
+    noise model (:func:`identification.pem.predict`; for OE it is the simulation)."""
+    base = validate_model(model, u, y, steps=steps)
+    if model.estimator in ("ls", "iv"):
+        return base
+    from .estimators import held_out_residuals
+    from .pem import predict
+
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    e, s = held_out_residuals(model, u, y)
+    s = min(s, max(y.size - 12, 0))
+    ypred = base.y_sim if model.noise_model is None else predict(model, u, y, steps=steps)
+    start_k = max(model.na, model.nk + model.nb - 1) + steps - 1
+    return ValidationResult(
+        simulation_percent=base.simulation_percent,
+        prediction_percent=fit_percent(y[start_k:], ypred[start_k:]),
+        prediction_steps=int(steps),
+        residuals=residual_tests(e[s:], u[s:]),
+        y=y,
+        y_sim=base.y_sim,
     )

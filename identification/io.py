@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from .errors import ConfigError, DesignerError
+from .estimators import choose_estimator
 from .identify import IdentifiedModel, _t, identify
 from .operating_point import estimate_operating_point
 from .order import check_grid, check_orders, select_common_order
@@ -30,8 +31,15 @@ def identify_recordings(
     All files are read and checked, and the order grid (or the fixed orders) checked against
     every recording's length and the work budget, before any fit, so a bad input fails fast and
     nothing is half-done. ``columns`` holds ``time_col``, ``input_col``, ``output_col``, ``dt``
-    for :func:`~identification.recording.load_recording`; ``options`` the keyword options of
-    :func:`~identification.identify.identify`.
+    for :func:`~identification.recording.load_recording`, and optionally ``reference_col``: the
+    column of a recorded reference (set point or dither of a closed-loop experiment), read from
+    every recording (and validation recording) for the closed-loop estimators; ``options`` the
+    keyword options of :func:`~identification.identify.identify`.
+
+    The estimator (``options["estimator"]``, default ``"auto"``) is chosen once for all
+    recordings (:func:`~identification.estimators.choose_estimator`: feedback test, structure
+    of the B/F estimators, comparison on held-out data) and written to every model
+    (``models[i].estimator``, ``models[i].closed_loop``).
 
     When the orders are not fixed, one structure is selected for all recordings
     (:func:`~identification.order.select_common_order`: the sum of the per-recording criteria
@@ -42,6 +50,8 @@ def identify_recordings(
     """
     columns = dict(columns or {})
     options = dict(options or {})
+    reference_col = columns.pop("reference_col", None)
+    estimator = options.pop("estimator", None) or "auto"
     if validation is not None and len(validation) != len(paths):
         raise ConfigError(
             f"{len(validation)} validation recording(s) for {len(paths)} recording(s): "
@@ -60,6 +70,9 @@ def identify_recordings(
     if dupes:
         raise ConfigError(f"recordings must have distinct names, got {', '.join(map(repr, dupes))} twice")
     vals = [load_recording(p, **columns) for p in validation] if validation else [None] * len(recs)
+    refs = None
+    if reference_col is not None:  # the reference read as the "output" of the same file and rows
+        refs = [load_recording(p, **{**columns, "output_col": reference_col}).y for p in paths]
     method = options.get("operating_point") or "offset"
     ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset
@@ -78,32 +91,49 @@ def identify_recordings(
         else:
             check_grid(r.n_samples, na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10),
                        nk_max=grid.get("nk_max", 3), offset=offset, label=r.label)
-    if all(fixed):
-        return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, **options)
-                for r, v, n in zip(recs, vals, labels, strict=True)]
-    criterion = options.get("criterion") or "bic"
     datasets = []
     val_sets = []
     for r, v, op in zip(recs, vals, ops, strict=True):
         u, y = op.remove(_t(r, op.method), r.u, r.y)
         datasets.append((u, y, r.dt))
         val_sets.append((None, None) if v is None else op.remove(_t(v, op.method), v.u, v.y))
+    joint = None
+    if all(fixed):
+        proposal = (na, nb, nk)
+    else:
+        criterion = options.get("criterion") or "bic"
+        try:
+            joint = select_common_order(
+                datasets, labels=labels, criterion=criterion, estimate_offset=offset,
+                validation=val_sets if any(v is not None for v in vals) else None, **grid)
+        except DesignerError as exc:
+            raise _named(exc, recs, labels) from None
+        if notes_nk is not None:
+            joint = replace(joint, grid_rule=notes_nk)
+        proposal = joint.selected
     try:
-        joint = select_common_order(
-            datasets, labels=labels, criterion=criterion, estimate_offset=offset,
-            validation=val_sets if any(v is not None for v in vals) else None, **grid)
+        choice = choose_estimator(
+            datasets, proposal=proposal, requested=estimator, estimate_offset=offset,
+            validation=val_sets if all(v is not None for v in vals) else None, references=refs,
+            fixed_structure=all(fixed), na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10))
     except DesignerError as exc:
-        msg = str(exc)
-        if not any(r.label in msg or f"'{n}'" in msg for r, n in zip(recs, labels, strict=True)):
-            msg = f"{', '.join(r.label for r in recs)}: {msg}"
-        raise type(exc)(msg) from None
+        raise _named(exc, recs, labels) from None
     del datasets, val_sets
-    if notes_nk is not None:
-        joint = replace(joint, grid_rule=notes_nk)
-    na, nb, nk = joint.selected
+    na, nb, nk = proposal
     opts = {k: v for k, v in options.items() if k not in ("na_max", "nb_max", "nk_max", "criterion")}
-    return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, order_search=s, joint=joint, **opts)
-            for r, v, n, s in zip(recs, vals, labels, joint.searches, strict=True)]
+    searches = joint.searches if joint is not None else [None] * len(recs)
+    return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, order_search=s, joint=joint,
+                     estimator=estimator, reference=None if refs is None else refs[i], choice=choice,
+                     choice_index=i, **opts)
+            for i, (r, v, n, s) in enumerate(zip(recs, vals, labels, searches, strict=True))]
+
+
+def _named(exc, recs, labels):
+    """The error with the recordings named when its message names none."""
+    msg = str(exc)
+    if not any(r.label in msg or f"'{n}'" in msg for r, n in zip(recs, labels, strict=True)):
+        msg = f"{', '.join(r.label for r in recs)}: {msg}"
+    return type(exc)(msg)
 
 
 def models_document(models: Sequence[IdentifiedModel]) -> dict:
