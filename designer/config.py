@@ -59,8 +59,10 @@ REFERENCE: list[tuple[str, str, Any, str, str]] = [
     ("identification.criterion", "str", "bic", "bic|aic|validation", "order-selection criterion"),
     ("identification.operating_point", "str", "offset", "offset|mean|linear|none",
      "operating-point handling (offset = constant estimated jointly)"),
-    ("identification.estimator", "str", "ls", "ls|iv",
-     "least squares, or instrumental variables (consistent under white sensor noise)"),
+    ("identification.estimator", "str", "auto", "auto|ls|iv|oe|bj|two_stage",
+     "auto (the candidates compared on held-out data, closed loop detected), or ARX least squares "
+     "(ls), refined instrumental variables (iv), output error (oe), Box-Jenkins (bj), two-stage "
+     "closed-loop method (two_stage, needs a reference column)"),
     ("identification.prewarp", "float", None, ">0", "Tustin prewarp frequency, rad/s"),
     ("identification.reduce", "auto|none|int", DERIVED, "1..30",
      "order of the control model: derived (the lowest within reduction_tol), none, or a number"),
