@@ -10,6 +10,9 @@ the same polynomial form, which every downstream stage reads.
 
 Automatic choice (``identification.estimator = "auto"``)
 --------------------------------------------------------
+0. *Unstable plant*: when the least-squares ARX model of a recording is unstable
+   (:data:`UNSTABLE_RADIUS`), least squares is kept: the B/F estimators enforce a stable F and
+   a simulation fit of an unstable model means nothing.
 1. *Feedback*: each recording is tested (:func:`identification.feedback.detect_feedback`).
    Open loop: the candidates are the registered estimators marked ``open_loop``; closed loop:
    those marked ``closed_loop`` (consistent under feedback, the two-stage one only with a
@@ -21,8 +24,8 @@ Automatic choice (``identification.estimator = "auto"``)
    used for fitting: the validation recording when given, otherwise the last
    :data:`HOLDOUT_FRACTION` of the recording (the candidates are then fitted on the first
    part). Scores: the simulation fit %, the whiteness of the candidate's own one-step
-   prediction errors, and their cross-correlation with the input (in closed loop only with
-   past inputs: the feedback correlates them with later ones by construction).
+   prediction errors, and their cross-correlation with past inputs (a correlation with later
+   inputs is feedback, not a model error).
 4. *Rule*: candidates whose residuals pass both tests on every recording (their noise
    assumption holds) rank first, then by the mean held-out simulation fit; within
    :data:`SIMULATION_TIE` points of the best of its group the earlier (simpler) estimator of
@@ -58,6 +61,9 @@ REFINE_NA_MAX = 4
 DELAY_TIE = 2.0
 #: Refined-IV iterations used to score a structure (the ranking, not the final estimate).
 SCORING_ITERATIONS = 3
+#: Pole modulus of the least-squares ARX model beyond which the plant is taken as unstable
+#: (an integrator's estimate lies within a few 1e-3 of 1).
+UNSTABLE_RADIUS = 1.005
 #: Relative size below which the initial-condition transient of a held-out residual is over.
 TRANSIENT_RTOL = 1e-3
 
@@ -211,8 +217,11 @@ def held_out_residuals(model: ArxModel, u, y) -> tuple[np.ndarray, int]:
     return e, _residuals_start(model, y.size)
 
 
-def score_model(model: ArxModel, u, y, *, closed_loop: bool = False, method: str | None = None) -> CandidateScore:
-    """Held-out scores of a fitted model (module docstring, step 3)."""
+def score_model(model: ArxModel, u, y, *, method: str | None = None) -> CandidateScore:
+    """Held-out scores of a fitted model (module docstring, step 3).
+
+    The cross-correlation test uses the lags at which the input leads the residual (``>= 0``).
+    """
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     k0 = max(model.na, model.nk + model.nb - 1)
@@ -225,13 +234,11 @@ def score_model(model: ArxModel, u, y, *, closed_loop: bool = False, method: str
         return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, pct, False, False,
                               "the model's residuals diverge on the held-out data")
     t = residual_tests(e[s:], u[s:])
-    if closed_loop:  # only past inputs (lags >= 0): later inputs carry the fed-back noise
-        keep = t.cross_lags >= 0
-        from .validation import _within_band
+    # only past inputs (lags >= 0) reveal unmodelled dynamics; a correlation with later inputs
+    # is feedback (even when too weak for the feedback test), not a fault of the model
+    from .validation import _within_band
 
-        cross = _within_band(t.cross_correlation[keep], t.bound)
-    else:
-        cross = t.cross_correlation_ok
+    cross = _within_band(t.cross_correlation[t.cross_lags >= 0], t.bound)
     return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, float(pct),
                           bool(t.autocorrelation_ok), bool(cross))
 
@@ -387,6 +394,20 @@ class EstimatorChoice:
         return {"detected": detected, "evidence": None if fb is None else fb.evidence(), "method": method}
 
 
+def _unstable_arx(datasets, proposal, offset, labels) -> str:
+    """Names of the recordings whose least-squares ARX model at ``proposal`` is unstable."""
+    na, nb, nk = proposal
+    bad = []
+    for i, (u, y, dt) in enumerate(datasets):
+        try:
+            m = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset)
+        except DesignerError:
+            continue
+        if na and np.max(np.abs(np.roots(m.A_poly))) > UNSTABLE_RADIUS:
+            bad.append(f"'{labels[i]}'")
+    return ", ".join(bad)
+
+
 def _split(u, y, r, frac):
     n = u.size
     cut = int(round(n * (1 - frac)))
@@ -405,6 +426,7 @@ def choose_estimator(
     fixed_structure: bool = False,
     na_max: int = 10,
     nb_max: int = 10,
+    labels: Sequence[str] | None = None,
 ) -> EstimatorChoice:
     """Choose the estimator (and the structure of B/F estimators) for a family (module docstring).
 
@@ -425,6 +447,8 @@ def choose_estimator(
     fixed_structure : bool
         The user fixed (na, nb, nk): no structure search.
     na_max, nb_max : int
+    labels : sequence of str, optional
+        Recording names for the reason.
 
     Returns
     -------
@@ -466,6 +490,15 @@ def choose_estimator(
                                structure_search=search)
     names = [e.name for e in REGISTRY.values()
              if (e.closed_loop if closed else e.open_loop) and (has_ref or not e.needs_reference)]
+    unstable = _unstable_arx(datasets, proposal, estimate_offset,
+                             list(labels) if labels is not None else [f"recording {i + 1}" for i in range(n)])
+    if unstable:
+        # B/F estimators simulate the model and enforce a stable F: not for an unstable plant
+        reason = (f"the ARX model of {unstable} is unstable (pole modulus beyond "
+                  f"{UNSTABLE_RADIUS}): estimators that simulate the model (output error, IV, "
+                  "Box-Jenkins) are not candidates, and the held-out simulation fit is "
+                  "meaningless; least squares (one-step prediction) is kept")
+        return EstimatorChoice("ls", proposal, reason, AUTO, feedback=tuple(fb), holdout="not used")
     # held-out data
     use_val = all(v[0] is not None for v in vals)
     fits, tests = [], []
@@ -494,7 +527,7 @@ def choose_estimator(
             try:
                 model = REGISTRY[m].fit(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset,
                                         reference=r)
-                row.append(score_model(model, ut, yt, closed_loop=closed, method=m))
+                row.append(score_model(model, ut, yt, method=m))
             except DesignerError as exc:
                 row.append(CandidateScore(m, na, nb, nk, float("-inf"), False, False, str(exc)))
         table.append(row)

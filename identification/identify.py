@@ -411,8 +411,8 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
         choice = choose_estimator(
             [(u, y, recording.dt)], proposal=(model.na, model.nb, model.nk), requested=estimator,
             estimate_offset=offset, validation=None if val_data is None else [val_data],
-            references=None if reference is None else [reference], fixed_structure=all(fixed) and joint is None,
-            na_max=na_max, nb_max=nb_max)
+            references=None if reference is None else [reference], fixed_structure=all(fixed),
+            na_max=na_max, nb_max=nb_max, labels=[name or recording.name])
         choice_index = 0
     c_na, c_nb, c_nk = choice.structure
     if choice.method != "ls" or (c_na, c_nb, c_nk) != (model.na, model.nb, model.nk):

@@ -115,7 +115,8 @@ def identify_recordings(
         choice = choose_estimator(
             datasets, proposal=proposal, requested=estimator, estimate_offset=offset,
             validation=val_sets if all(v is not None for v in vals) else None, references=refs,
-            fixed_structure=all(fixed), na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10))
+            fixed_structure=all(fixed), na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10),
+            labels=labels)
     except DesignerError as exc:
         raise _named(exc, recs, labels) from None
     del datasets, val_sets
