@@ -26,7 +26,9 @@ Automatic choice (``identification.estimator = "auto"``)
    part). Scores: the simulation fit %, the whiteness of the candidate's own one-step
    prediction errors, and their cross-correlation with past inputs (a correlation with later
    inputs is feedback, not a model error).
-4. *Rule*: candidates whose residuals pass both tests on every recording (their noise
+4. *Rule*: least squares is scored first; when its residuals pass both tests on every
+   recording it is chosen at once (the ARX noise model holds: least squares is then the
+   efficient estimator, and nothing else is fitted). Otherwise candidates whose residuals pass both tests on every recording (their noise
    assumption holds) rank first, then by the mean held-out simulation fit; within
    :data:`SIMULATION_TIE` points of the best of its group the earlier (simpler) estimator of
    the registry wins (least squares first). The chosen one is refitted on all the data.
@@ -513,28 +515,42 @@ def choose_estimator(
             tests.append((ut, yt))
     holdout = ("the validation recordings" if use_val else
                f"the last {HOLDOUT_FRACTION:.0%} of each recording (the candidates fitted on the rest)")
+    if names and names[0] == "ls":
+        # least squares first: when its residuals pass both tests on the held-out data of every
+        # recording, the ARX noise model holds, least squares is then the efficient estimator,
+        # and the others are not fitted (the cost of the comparison is paid only when needed)
+        ls_row = [_fit_and_score("ls", proposal, f, t, estimate_offset) for f, t in zip(fits, tests, strict=True)]
+        if all(c.consistent for c in ls_row):
+            fitp = ", ".join(f"{c.simulation_percent:.1f} %" for c in ls_row)
+            reason = (f"{'closed-loop (feedback detected)' if closed else 'open-loop'} data; ls's "
+                      "residuals are white and independent of the input on the held-out data of "
+                      f"every recording (held-out simulation fit {fitp}): the ARX noise model holds "
+                      "and least squares is its efficient estimator, so the others were not fitted")
+            return EstimatorChoice("ls", proposal, reason, AUTO, candidates=tuple((c,) for c in ls_row),
+                                   feedback=tuple(fb), holdout=holdout)
     search = None
     if not fixed_structure and any(REGISTRY[m].bf_structure for m in names):
         search = refine_structure([(u, y, dt) for u, y, _, dt in fits], proposal,
                                   estimate_offset=estimate_offset, na_max=na_max, nb_max=nb_max)
     structures = {m: (search.selected if (search is not None and REGISTRY[m].bf_structure) else proposal)
                   for m in names}
-    table: list[list[CandidateScore]] = []
-    for (u, y, r, dt), (ut, yt) in zip(fits, tests, strict=True):
-        row = []
-        for m in names:
-            na, nb, nk = structures[m]
-            try:
-                model = REGISTRY[m].fit(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset,
-                                        reference=r)
-                row.append(score_model(model, ut, yt, method=m))
-            except DesignerError as exc:
-                row.append(CandidateScore(m, na, nb, nk, float("-inf"), False, False, str(exc)))
-        table.append(row)
+    table = [[_fit_and_score(m, structures[m], f, t, estimate_offset) for m in names]
+             for f, t in zip(fits, tests, strict=True)]
     method, reason = _rank(names, table, closed)
     return EstimatorChoice(method, structures[method], reason, AUTO,
                            candidates=tuple(tuple(r) for r in table), feedback=tuple(fb), holdout=holdout,
                            structure_search=search)
+
+
+def _fit_and_score(method, structure, fit_data, test_data, offset) -> CandidateScore:
+    """Fit ``method`` on ``fit_data = (u, y, r, dt)``, score it on ``test_data = (u, y)``."""
+    u, y, r, dt = fit_data
+    na, nb, nk = structure
+    try:
+        model = REGISTRY[method].fit(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset, reference=r)
+        return score_model(model, *test_data, method=method)
+    except DesignerError as exc:
+        return CandidateScore(method, na, nb, nk, float("-inf"), False, False, str(exc))
 
 
 def _rank(names, table, closed) -> tuple[str, str]:

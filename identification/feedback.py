@@ -156,7 +156,9 @@ def fit_two_stage(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset
     Returns
     -------
     ArxModel
-        ``estimator = "two_stage"``; standard errors of the second stage (given ``û``).
+        ``estimator = "two_stage"``; standard errors of the second stage given ``û``: they
+        leave out the first stage's estimation error and are optimistic (on the simulated
+        loop of ``tests/identification/test_feedback.py`` the error is up to ~9 of them).
 
     Raises
     ------
