@@ -249,10 +249,17 @@ def score_model(model: ArxModel, u, y, *, method: str | None = None) -> Candidat
 # structure of the B/F estimators
 # ---------------------------------------------------------------------------------------
 def _simulation_bic(u, y, na, nb, nk, dt, offset) -> float:
-    """BIC of the output-error criterion of the refined-IV fit of one structure (inf on failure)."""
+    """BIC of the output-error criterion of one structure (inf on failure): the OE fit, started
+    from a short refined IV (IV alone is erratic on over-parametrized structures)."""
+    from .pem import fit_oe
+
     try:
-        m = fit_arx_iv(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset,
-                       iterations=SCORING_ITERATIONS)
+        try:
+            start = fit_arx_iv(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset,
+                               iterations=SCORING_ITERATIONS)
+        except DesignerError:
+            start = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset)
+        m = fit_oe(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset, start=start)
     except DesignerError:
         return np.inf
     F = m.A_poly
@@ -271,21 +278,33 @@ def _simulation_bic(u, y, na, nb, nk, dt, offset) -> float:
     return float(N * np.log(V / N) + p * np.log(N))
 
 
+def _smallest_delay(rows) -> tuple[int, int, int]:
+    """The best-scoring structure among those of the smallest delay ``nk >= 1`` that scores
+    within :data:`DELAY_TIE` of the best; ``nk = 0`` (direct feedthrough: a logger that samples
+    after actuating) only when it beats every ``nk >= 1`` by more than that."""
+    best = min(v for _, v in rows)
+    pos = [r for r in rows if r[0][2] >= 1]
+    if pos and min(v for _, v in pos) <= best + DELAY_TIE:
+        best_pos = min(v for _, v in pos)
+        near = [r for r in pos if r[1] <= best_pos + DELAY_TIE]
+        k = min(r[0][2] for r in near)
+        return min((r for r in near if r[0][2] == k), key=lambda r: r[1])[0]
+    return min(rows, key=lambda r: r[1])[0]
+
+
 @dataclass(frozen=True)
 class StructureSearch:
     """Result of :func:`refine_structure`: the chosen B/F structure and the scored table."""
 
     selected: tuple[int, int, int]
     proposal: tuple[int, int, int]
-    delay_scan: tuple[tuple[int, float], ...]
     table: tuple[tuple[tuple[int, int, int], float], ...]
 
     def to_dict(self) -> dict:
         na, nb, nk = self.selected
-        return {"criterion": "bic of the simulation (output) error, refined-IV fits, summed over recordings",
+        return {"criterion": "bic of the simulation (output) error of OE fits, summed over recordings",
                 "proposal": dict(zip(("na", "nb", "nk"), self.proposal, strict=True)),
                 "selected": {"na": na, "nb": nb, "nk": nk},
-                "delay_scan": [{"nk": k, "score": s} for k, s in self.delay_scan],
                 "candidates": [{"na": s[0], "nb": s[1], "nk": s[2], "score": v}
                                for s, v in sorted(self.table, key=lambda r: r[1])]}
 
@@ -295,13 +314,14 @@ def refine_structure(datasets: Sequence[tuple], proposal, *, estimate_offset: bo
     """A small B/F structure for every recording, scored by the simulation error.
 
     Under white sensor noise the ARX order search inflates the order and the delay (the
-    equation error is then coloured); an output-error criterion does not. The delay is scanned
-    first with F, B of order 2 (``nk = 0 … proposal nk``), then ``na = 1 … min(proposal na,``
-    :data:`REFINE_NA_MAX` ``)``, ``nb ∈ {na − 1, na, na + 1}``, ``nk`` the scanned delay and one
-    less, each scored by ``N ln(V/N) + p ln N`` of its refined-IV fit's simulation error summed
-    over the recordings; among the structures within :data:`DELAY_TIE` of the best score, those
-    of the smallest delay are kept (noise must not add dead time), and the best of them is
-    chosen. Cost: about 25 short refined-IV fits per recording.
+    equation error is then coloured); an output-error criterion does not. Scored: ``nb = na``
+    for ``na = 1 … min(proposal na,`` :data:`REFINE_NA_MAX` ``)`` and every delay ``nk = 0 …
+    proposal nk``, then one more B coefficient at the chosen order (at its delay and one less),
+    each by ``N ln(V/N) + p ln N`` of its output-error fit's simulation error summed over the
+    recordings. Among the structures within :data:`DELAY_TIE` of the best score, those of the
+    smallest delay are kept (noise must not add dead time; ``nk = 0``, direct feedthrough, only
+    when clearly better), and the best of them is chosen (:func:`_smallest_delay`). Cost: about
+    ``4 (nk + 1) + 2`` output-error fits per recording.
 
     Parameters
     ----------
@@ -317,24 +337,19 @@ def refine_structure(datasets: Sequence[tuple], proposal, *, estimate_offset: bo
     def total(na, nb, nk):
         return float(sum(_simulation_bic(u, y, na, nb, nk, dt, estimate_offset) for u, y, dt in datasets))
 
-    scan = [(nk, total(2, 2, nk)) for nk in range(0, pnk + 1)]
-    finite = [s for s in scan if np.isfinite(s[1])]
-    nk0 = min(finite, key=lambda s: s[1])[0] if finite else pnk
-    table = []
-    for na in range(1, max(1, min(pna, na_max, REFINE_NA_MAX)) + 1):
-        for nb in sorted({max(1, na - 1), na, na + 1}):
-            if nb > nb_max:
-                continue
-            for nk in sorted({max(0, nk0 - 1), nk0}):
-                table.append(((na, nb, nk), total(na, nb, nk)))
+    table = [((na, na, nk), total(na, na, nk))
+             for na in range(1, max(1, min(pna, na_max, nb_max, REFINE_NA_MAX)) + 1)
+             for nk in range(0, pnk + 1)]
     finite = [t for t in table if np.isfinite(t[1])]
-    if finite:  # the smallest delay whose score is as good (within DELAY_TIE) as the best
-        best = min(t[1] for t in finite)
-        finite = [t for t in finite if t[1] <= best + DELAY_TIE]
-        k_min = min(t[0][2] for t in finite)
-        finite = [t for t in finite if t[0][2] == k_min]
-    sel = min(finite, key=lambda t: t[1])[0] if finite else (pna, pnb, pnk)
-    return StructureSearch(selected=sel, proposal=(pna, pnb, pnk), delay_scan=tuple(scan), table=tuple(table))
+    if finite:  # one more B coefficient at the chosen order and delay
+        na0, _, nk0 = _smallest_delay(finite)
+        if na0 + 1 <= nb_max:
+            table.append(((na0, na0 + 1, nk0), total(na0, na0 + 1, nk0)))
+        if nk0 >= 1 and na0 + 1 <= nb_max:
+            table.append(((na0, na0 + 1, nk0 - 1), total(na0, na0 + 1, nk0 - 1)))
+    finite = [t for t in table if np.isfinite(t[1])]
+    sel = _smallest_delay(finite) if finite else (pna, pnb, pnk)
+    return StructureSearch(selected=sel, proposal=(pna, pnb, pnk), table=tuple(table))
 
 
 # ---------------------------------------------------------------------------------------
