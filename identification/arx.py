@@ -63,9 +63,11 @@ from ._blas import single_threaded
 from .errors import DimensionError, IdentificationError
 
 __all__ = ["ArxModel", "LaggedProducts", "QRProducts", "fit_arx", "fit_arx_iv", "qr_factor",
-           "stable_polynomial", "settling_samples", "ESTIMATORS", "STABLE_RADIUS", "IV_RTOL", "DETERMINATION_LIMIT", "DETERMINATION_Z", "CHUNK_ROWS", "GRAM_RTOL"]
+           "stable_polynomial", "settling_samples", "ESTIMATORS", "STABLE_RADIUS", "IV_RTOL",
+           "DETERMINATION_LIMIT", "DETERMINATION_Z", "CHUNK_ROWS", "GRAM_RTOL"]
 
-#: ARX estimators: least squares, and instrumental variables (consistent under output noise).
+#: The ARX estimators of this module: least squares, and refined instrumental variables
+#: (consistent under output noise). Every estimator: :data:`identification.estimators.REGISTRY`.
 ESTIMATORS = ("ls", "iv")
 
 #: Determination ratio ρ (module docstring) at or above which an estimate is "not determined".
@@ -855,7 +857,6 @@ def fit_arx_iv(
         As :func:`fit_arx`, or when the instrument matrix is singular (the structure is not
         identifiable from these data).
     """
-    from scipy.signal import lfilter
 
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
         raise IdentificationError(f"{label}: iterations must be an integer >= 1, got {iterations!r}")

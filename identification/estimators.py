@@ -28,7 +28,8 @@ Automatic choice (``identification.estimator = "auto"``)
    inputs is feedback, not a model error).
 4. *Rule*: least squares is scored first; when its residuals pass both tests on every
    recording it is chosen at once (the ARX noise model holds: least squares is then the
-   efficient estimator, and nothing else is fitted). Otherwise candidates whose residuals pass both tests on every recording (their noise
+   efficient estimator, and nothing else is fitted). Otherwise candidates whose residuals
+   pass both tests on every recording (their noise
    assumption holds) rank first, then by the mean held-out simulation fit; within
    :data:`SIMULATION_TIE` points of the best of its group the earlier (simpler) estimator of
    the registry wins (least squares first). The chosen one is refitted on all the data.
@@ -201,11 +202,10 @@ def held_out_residuals(model: ArxModel, u, y) -> tuple[np.ndarray, int]:
     sample after the initial-condition transient.
 
     ARX (``ls``, ``iv``): the equation error ``A y − B u − c``. B/F models: the output error
-    ``y − ŷ_sim`` started from the measured outputs (:func:`identification.validation.
-    simulate_arx` with ``y_init``), filtered by ``D/C`` when there is a noise model.
+    ``y − (B u + c)/F`` simulated from rest, filtered by ``D/C`` when there is a noise model
+    (:func:`identification.pem.prediction_errors`); the start-up transient (settling of
+    ``1/F`` to :data:`TRANSIENT_RTOL`) is left out.
     """
-    from scipy.signal import lfilter
-
     from .pem import prediction_errors
 
     u = np.asarray(u, dtype=float)
@@ -213,9 +213,9 @@ def held_out_residuals(model: ArxModel, u, y) -> tuple[np.ndarray, int]:
     if model.estimator in ("ls", "iv"):
         e = prediction_errors(model, u, y)
     else:
-        v = y - simulate_arx(model, u, y_init=y)
-        nm = model.noise_model
-        e = v if nm is None else lfilter(nm.D_poly, nm.C_poly, v)
+        # from rest (deviation variables), as the fit: initial conditions taken from noisy
+        # outputs would excite the slow modes of an oversampled model far above the noise
+        e = prediction_errors(model, u, y)
     return e, _residuals_start(model, y.size)
 
 
@@ -394,7 +394,8 @@ class EstimatorChoice:
                 "structure": {"na": na, "nb": nb, "nk": nk},
                 "holdout": self.holdout,
                 "candidates": [c.to_dict() for c in (self.candidates[i] if self.candidates else ())],
-                "structure_search": None if self.structure_search is None else self.structure_search.to_dict()}
+                "structure_search": (None if self.structure_search is None
+                                     else self.structure_search.to_dict())}
 
     def closed_loop_entry(self, i: int) -> dict:
         """``models[i].closed_loop`` of recording ``i``."""
@@ -534,7 +535,8 @@ def choose_estimator(
         # least squares first: when its residuals pass both tests on the held-out data of every
         # recording, the ARX noise model holds, least squares is then the efficient estimator,
         # and the others are not fitted (the cost of the comparison is paid only when needed)
-        ls_row = [_fit_and_score("ls", proposal, f, t, estimate_offset) for f, t in zip(fits, tests, strict=True)]
+        ls_row = [_fit_and_score("ls", proposal, f, t, estimate_offset)
+                  for f, t in zip(fits, tests, strict=True)]
         if all(c.consistent for c in ls_row):
             fitp = ", ".join(f"{c.simulation_percent:.1f} %" for c in ls_row)
             reason = (f"{'closed-loop (feedback detected)' if closed else 'open-loop'} data; ls's "

@@ -18,7 +18,8 @@ enforced: the start's F and C are made stable (:func:`~identification.arx.stable
 and a trial point whose F or C has a root on or outside the unit circle gets a penalty
 residual, which the trust region rejects. The covariance is ``σ² (JᵀJ)⁻¹`` at the optimum
 (``σ² = V/(N − p)``). The simulation starts from rest (zero state, the data in deviation from
-the operating point); the start model's settling time is left out of the criterion. So the standard errors are those of the asymptotic PEM theory (Ljung
+the operating point); the start model's settling time is left out of the criterion. So the
+standard errors are those of the asymptotic PEM theory (Ljung
 eq. 9.18). The result is an :class:`~identification.arx.ArxModel` whose ``a`` holds F and ``b``
 holds B: every downstream stage (Tustin, ZOH d2c, reduction, bands, validation) reads B/F as it
 reads ARX's B/A; a BJ noise model is kept in :attr:`~identification.arx.ArxModel.noise_model`.
@@ -30,8 +31,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .arx import (ArxModel, _as_signals, _check_orders, determination_ratio, fit_arx, fit_arx_iv,
-                  settling_samples, stable_polynomial)
+from .arx import (
+    ArxModel,
+    _as_signals,
+    _check_orders,
+    determination_ratio,
+    fit_arx,
+    fit_arx_iv,
+    settling_samples,
+    stable_polynomial,
+)
 from .errors import DesignerError, IdentificationError
 
 __all__ = ["NoiseModel", "fit_oe", "fit_bj", "prediction_errors", "predict", "PENALTY", "MAX_NFEV"]

@@ -11,8 +11,8 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import cont2discrete, lfilter
 from scipy.signal import chirp as scipy_chirp
+from scipy.signal import cont2discrete, lfilter
 
 #: Conveyor: K wn² / ((tau s + 1)(s² + 2 zeta wn s + wn²)), m/s per V.
 CONVEYOR = {"K": 0.2, "tau": 0.08, "wn": 25.0, "zeta": 0.5, "dt": 0.005, "u0": 6.0, "y0": 1.2}

@@ -25,6 +25,22 @@ def _data(seed, **kw):
     return u - CONVEYOR["u0"], y - CONVEYOR["y0"], dt
 
 
+def test_auto_prefers_output_error_to_least_squares_at_the_true_structure():
+    # reference: the simulated conveyor, exact structure (3, 3, 1), white sensor noise 1 % of span;
+    # the structure fixed (no search): the comparison on the validation recording alone
+    u, y, dt = _data(1)
+    uv, yv, _ = _data(2)
+    choice = choose_estimator([(u, y, dt)], proposal=(3, 3, 1), estimate_offset=True,
+                              validation=[(uv, yv)], fixed_structure=True)
+    assert choice.method in ("iv", "oe") and choice.structure == (3, 3, 1)
+    rows = {c.method: c for c in choice.candidates[0]}
+    assert not rows["ls"].whiteness_ok  # the equation error is coloured by the sensor noise
+    assert rows["oe"].whiteness_ok  # the output error is the white sensor noise
+    assert rows[choice.method].simulation_percent > rows["ls"].simulation_percent
+    assert "validation" in choice.holdout and choice.reason
+
+
+@pytest.mark.slow
 def test_auto_picks_a_bf_estimator_over_least_squares_under_sensor_noise():
     # reference: the simulated conveyor, exact structure (3, 3, 1), white sensor noise 1 % of span
     u, y, dt = _data(1)
@@ -52,11 +68,12 @@ def test_auto_picks_a_bf_estimator_over_least_squares_under_sensor_noise():
 def test_auto_picks_least_squares_on_equation_error_data():
     # reference: the same plant with ARX equation-error noise, for which least squares is consistent
     u, y, dt = _data(3, equation_error=True)
+    uv, yv, _ = _data(4, equation_error=True)
     search = select_order(u, y, dt=dt, na_max=6, nb_max=6, nk_max=4, estimate_offset=True)
-    choice = choose_estimator([(u, y, dt)], proposal=search.selected, estimate_offset=True)
+    choice = choose_estimator([(u, y, dt)], proposal=search.selected, estimate_offset=True,
+                              validation=[(uv, yv)])
     assert choice.method == "ls"
     assert choice.structure == search.selected
-    assert "last 30 %" in choice.holdout  # no validation recording: a held-back final segment
     rows = {c.method: c for c in choice.candidates[0]}
     assert rows["ls"].whiteness_ok  # the ARX noise model holds
     # the output-error estimators' residuals are the equation error seen through 1/A: coloured

@@ -1,4 +1,5 @@
-"""Feedback detection and closed-loop consistency on a simulated P-controlled plant (tests/identification/plants.py)."""
+"""Feedback detection and closed-loop consistency on a simulated P-controlled plant
+(tests/identification/plants.py)."""
 
 import warnings
 

@@ -1,4 +1,5 @@
-"""Output-error / Box-Jenkins PEM and the refined IV against simulated truths (tests/identification/plants.py)."""
+"""Output-error / Box-Jenkins PEM and the refined IV against simulated truths
+(tests/identification/plants.py)."""
 
 import numpy as np
 import pytest
@@ -6,7 +7,7 @@ import pytest
 from identification.arx import fit_arx, fit_arx_iv
 from identification.errors import IdentificationError
 from identification.pem import fit_bj, fit_oe, predict, prediction_errors
-from tests.identification.plants import OE_B, OE_F, conveyor, conveyor_truth, oe_system
+from tests.identification.plants import OE_B, OE_F, conveyor, oe_system
 
 #: Estimates within this many of their own standard errors of the truth (two-sided 99.7 %).
 SIGMAS = 3.0
@@ -106,8 +107,8 @@ def test_iv_and_oe_work_on_the_conveyor_where_least_squares_is_biased():
         z = np.abs(np.concatenate([m.a, m.b]) - truth) / np.concatenate([m.a_std, m.b_std])
         assert np.all(z <= SIGMAS), (m.estimator, z)
         # poles within 1 % of the true ones (0.934 ± 0.101j, 0.939)
-        np.testing.assert_allclose(np.sort_complex(np.roots(m.A_poly)), np.sort_complex(np.roots(np.r_[1, a])),
-                                   rtol=0.01)
+        np.testing.assert_allclose(np.sort_complex(np.roots(m.A_poly)),
+                                   np.sort_complex(np.roots(np.r_[1, a])), rtol=0.01)
     # least squares: poles at 0.96 / 0.5 / 0.3 instead of ~0.94, coefficients hundreds of std errors off
     z_ls = np.abs(np.concatenate([ls.a, ls.b]) - truth) / np.concatenate([ls.a_std, ls.b_std])
     assert np.max(z_ls) > 100.0
