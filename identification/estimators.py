@@ -62,8 +62,12 @@ REFINE_NA_MAX = 4
 #: BIC difference within which a structure of smaller delay is preferred (2: "not worth more
 #: than a bare mention" on Kass & Raftery's scale).
 DELAY_TIE = 2.0
-#: Refined-IV iterations used to score a structure (the ranking, not the final estimate).
+#: Refined-IV iterations of the start, and residual evaluations of the output-error fit, used to
+#: score a structure (the ranking, not the final estimate).
 SCORING_ITERATIONS = 3
+SCORING_NFEV = 40
+#: Largest delay scanned by :func:`refine_structure` (samples).
+REFINE_NK_MAX = 8
 #: Pole modulus of the least-squares ARX model beyond which the plant is taken as unstable
 #: (an integrator's estimate lies within a few 1e-3 of 1).
 UNSTABLE_RADIUS = 1.005
@@ -259,7 +263,8 @@ def _simulation_bic(u, y, na, nb, nk, dt, offset) -> float:
                                iterations=SCORING_ITERATIONS)
         except DesignerError:
             start = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset)
-        m = fit_oe(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset, start=start)
+        m = fit_oe(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset, start=start,
+                   max_nfev=SCORING_NFEV)
     except DesignerError:
         return np.inf
     F = m.A_poly
@@ -302,7 +307,7 @@ class StructureSearch:
 
     def to_dict(self) -> dict:
         na, nb, nk = self.selected
-        return {"criterion": "bic of the simulation (output) error of OE fits, summed over recordings",
+        return {"criterion": "bic of the simulation (output) error of OE fits on the first recording",
                 "proposal": dict(zip(("na", "nb", "nk"), self.proposal, strict=True)),
                 "selected": {"na": na, "nb": nb, "nk": nk},
                 "candidates": [{"na": s[0], "nb": s[1], "nk": s[2], "score": v}
@@ -315,13 +320,15 @@ def refine_structure(datasets: Sequence[tuple], proposal, *, estimate_offset: bo
 
     Under white sensor noise the ARX order search inflates the order and the delay (the
     equation error is then coloured); an output-error criterion does not. Scored: ``nb = na``
-    for ``na = 1 … min(proposal na,`` :data:`REFINE_NA_MAX` ``)`` and every delay ``nk = 0 …
-    proposal nk``, then one more B coefficient at the chosen order (at its delay and one less),
-    each by ``N ln(V/N) + p ln N`` of its output-error fit's simulation error summed over the
-    recordings. Among the structures within :data:`DELAY_TIE` of the best score, those of the
-    smallest delay are kept (noise must not add dead time; ``nk = 0``, direct feedthrough, only
-    when clearly better), and the best of them is chosen (:func:`_smallest_delay`). Cost: about
-    ``4 (nk + 1) + 2`` output-error fits per recording.
+    for ``na = 1 … min(proposal na,`` :data:`REFINE_NA_MAX` ``)`` and every delay
+    ``nk = 0 … min(proposal nk,`` :data:`REFINE_NK_MAX` ``)``, then one more B coefficient at
+    the chosen order (at its delay and one less), each by ``N ln(V/N) + p ln N`` of its
+    output-error fit's simulation error on the first recording (the structure is common to the
+    family; scoring one recording bounds the cost). Among the structures within
+    :data:`DELAY_TIE` of the best score, those of the smallest delay are kept (noise must not
+    add dead time; ``nk = 0``, direct feedthrough, only when clearly better), and the best of
+    them is chosen (:func:`_smallest_delay`). Cost: at most ``4 (REFINE_NK_MAX + 1) + 2``
+    short output-error fits.
 
     Parameters
     ----------
@@ -334,12 +341,14 @@ def refine_structure(datasets: Sequence[tuple], proposal, *, estimate_offset: bo
     """
     pna, pnb, pnk = (int(v) for v in proposal)
 
+    scored = datasets[:1]  # the structure is common: scored on the first recording (bounded cost)
+
     def total(na, nb, nk):
-        return float(sum(_simulation_bic(u, y, na, nb, nk, dt, estimate_offset) for u, y, dt in datasets))
+        return float(sum(_simulation_bic(u, y, na, nb, nk, dt, estimate_offset) for u, y, dt in scored))
 
     table = [((na, na, nk), total(na, na, nk))
              for na in range(1, max(1, min(pna, na_max, nb_max, REFINE_NA_MAX)) + 1)
-             for nk in range(0, pnk + 1)]
+             for nk in range(0, min(pnk, REFINE_NK_MAX) + 1)]
     finite = [t for t in table if np.isfinite(t[1])]
     if finite:  # one more B coefficient at the chosen order and delay
         na0, _, nk0 = _smallest_delay(finite)

@@ -168,7 +168,7 @@ def _start(u, y, na, nb, nk, dt, offset, label, names) -> ArxModel:
     return replace(m, a=F[1:])
 
 
-def _fit(u, y, *, na, nb, nk, dt, estimate_offset, nc, nd, label, names, start):
+def _fit(u, y, *, na, nb, nk, dt, estimate_offset, nc, nd, label, names, start, max_nfev=MAX_NFEV):
     from scipy.optimize import least_squares
 
     _check_orders(na, nb, nk, label)
@@ -191,7 +191,7 @@ def _fit(u, y, *, na, nb, nk, dt, estimate_offset, nc, nd, label, names, start):
                           [m0.offset] if estimate_offset else [], np.zeros(nc + nd)])
     with np.errstate(over="ignore", invalid="ignore"):
         res = least_squares(prob.residuals, th0, jac=prob.jacobian, method="lm", x_scale="jac",
-                            max_nfev=MAX_NFEV)
+                            max_nfev=int(max_nfev))
     th = res.x
     F, _, _, C, _ = prob.split(th)
     if not (_stable(F) and _stable(C)) or not np.all(np.isfinite(res.fun)) or res.fun[0] == PENALTY:
@@ -227,7 +227,7 @@ def _fit(u, y, *, na, nb, nk, dt, estimate_offset, nc, nd, label, names, start):
 
 def fit_oe(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset: bool = False,
            start: ArxModel | None = None, label: str = "data",
-           names: tuple[str, str] = ("u", "y")) -> ArxModel:
+           names: tuple[str, str] = ("u", "y"), max_nfev: int = MAX_NFEV) -> ArxModel:
     """Output-error model ``y = B/F u(k − nk) + c/F + e`` by PEM (module docstring).
 
     Parameters
@@ -244,6 +244,8 @@ def fit_oe(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset: bool 
         Also estimate the constant ``c``.
     start : ArxModel, optional
         Initial B/F (default: the refined IV estimate of the same structure).
+    max_nfev : int
+        Largest number of residual evaluations.
     label, names
         As :func:`identification.arx.fit_arx`.
 
@@ -259,7 +261,7 @@ def fit_oe(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset: bool 
         Orders not valid, too few samples, or no stable model found.
     """
     return _fit(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset, nc=0, nd=0,
-                label=label, names=names, start=start)
+                label=label, names=names, start=start, max_nfev=max_nfev)
 
 
 def fit_bj(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset: bool = False,
