@@ -4,9 +4,14 @@ Every estimator is an :class:`Estimator` in :data:`REGISTRY` whose ``fit`` has o
 
     fit(u, y, *, na, nb, nk, dt, estimate_offset, reference=None) -> ArxModel
 
-so a new one is registered with one line, e.g. ``register(Estimator("subspace", fit_subspace,
-...))``. The returned model's deterministic part is ``B/A`` (ARX) or ``B/F`` (PEM, subspace):
-the same polynomial form, which every downstream stage reads.
+so a new one is registered with one line, e.g.::
+
+    register(Estimator("subspace", fit_subspace, "N4SID / MOESP", "noise independent of u"))
+
+(then add its name to ``identification.estimator`` in ``designer/config.py`` and to the CLI's
+``--estimator`` choices: ``tests/identification/test_estimator_choice.py`` checks the config).
+The returned model's deterministic part is ``B/A`` (ARX) or ``B/F`` (PEM, subspace): the same
+polynomial form, which every downstream stage reads.
 
 Automatic choice (``identification.estimator = "auto"``)
 --------------------------------------------------------

@@ -116,7 +116,7 @@ def test_models_json_carries_the_choice_and_the_feedback_test(tmp_path):
 
     paths = []
     for seed in (5, 6):
-        _a, _b, u, y, dt = conveyor(seed=seed, duration_s=DURATION_S)
+        _a, _b, u, y, dt = conveyor(seed=seed, duration_s=10.0)
         p = tmp_path / f"belt{seed}.csv"
         t = dt * np.arange(u.size)
         np.savetxt(p, np.column_stack([t, u, y]), delimiter=",", header="time,u,y", comments="")
