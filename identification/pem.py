@@ -119,8 +119,7 @@ class _Problem:
         return F, B, C, D, w, v, e
 
     def residuals(self, th):
-        F, _, C, _, _, _, e = (None,) * 7
-        F, B, c0, C, D = self.split(th)
+        F, _, _, C, _ = self.split(th)
         if not (_stable(F) and _stable(C)):
             return np.full(self.y.size - self.k0, PENALTY)
         with np.errstate(over="ignore", invalid="ignore"):
