@@ -15,9 +15,9 @@ polynomial form, which every downstream stage reads.
 
 Automatic choice (``identification.estimator = "auto"``)
 --------------------------------------------------------
-0. *Unstable plant*: when the least-squares ARX model of a recording is unstable
-   (:data:`UNSTABLE_RADIUS`), least squares is kept: the B/F estimators enforce a stable F and
-   a simulation fit of an unstable model means nothing.
+0. *Integrating or unstable plant*: when the least-squares ARX model of a recording has a pole
+   of modulus ``>=`` :data:`UNSTABLE_RADIUS`, least squares is kept: the B/F estimators
+   enforce a stable F and a simulation fit of such a model means little.
 1. *Feedback*: each recording is tested (:func:`identification.feedback.detect_feedback`).
    Open loop: the candidates are the registered estimators marked ``open_loop``; closed loop:
    those marked ``closed_loop`` (consistent under feedback, the two-stage one only with a
@@ -73,9 +73,10 @@ SCORING_ITERATIONS = 3
 SCORING_NFEV = 40
 #: Largest delay scanned by :func:`refine_structure` (samples).
 REFINE_NK_MAX = 8
-#: Pole modulus of the least-squares ARX model beyond which the plant is taken as unstable
-#: (an integrator's estimate lies within a few 1e-3 of 1).
-UNSTABLE_RADIUS = 1.005
+#: Pole modulus of the least-squares ARX model from which the plant is taken as integrating or
+#: unstable (an integrator's estimate lies within ~1e-3 of 1; the slowest stable families here
+#: have poles at 0.9945-0.9967 per sample).
+UNSTABLE_RADIUS = 0.999
 #: Relative size below which the initial-condition transient of a held-out residual is over.
 TRANSIENT_RTOL = 1e-3
 
@@ -427,7 +428,8 @@ class EstimatorChoice:
 
 
 def _unstable_arx(datasets, proposal, offset, labels) -> str:
-    """Names of the recordings whose least-squares ARX model at ``proposal`` is unstable."""
+    """Names of the recordings whose least-squares ARX model at ``proposal`` is integrating or
+    unstable (:data:`UNSTABLE_RADIUS`)."""
     na, nb, nk = proposal
     bad = []
     for i, (u, y, dt) in enumerate(datasets):
@@ -435,7 +437,7 @@ def _unstable_arx(datasets, proposal, offset, labels) -> str:
             m = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset)
         except DesignerError:
             continue
-        if na and np.max(np.abs(np.roots(m.A_poly))) > UNSTABLE_RADIUS:
+        if na and np.max(np.abs(np.roots(m.A_poly))) >= UNSTABLE_RADIUS:
             bad.append(f"'{labels[i]}'")
     return ", ".join(bad)
 
@@ -526,10 +528,10 @@ def choose_estimator(
                              list(labels) if labels is not None else [f"recording {i + 1}" for i in range(n)])
     if unstable:
         # B/F estimators simulate the model and enforce a stable F: not for an unstable plant
-        reason = (f"the ARX model of {unstable} is unstable (pole modulus beyond "
-                  f"{UNSTABLE_RADIUS}): estimators that simulate the model (output error, IV, "
-                  "Box-Jenkins) are not candidates, and the held-out simulation fit is "
-                  "meaningless; least squares (one-step prediction) is kept")
+        reason = (f"the ARX model of {unstable} is integrating or unstable (a pole of modulus "
+                  f">= {UNSTABLE_RADIUS}): the B/F estimators (output error, IV, Box-Jenkins) "
+                  "enforce a stable F and a simulation fit of such a model means little; least "
+                  "squares (one-step prediction) is kept")
         return EstimatorChoice("ls", proposal, reason, AUTO, feedback=tuple(fb), holdout="not used")
     # held-out data
     use_val = all(v[0] is not None for v in vals)

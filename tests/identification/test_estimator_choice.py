@@ -81,6 +81,18 @@ def test_auto_picks_least_squares_on_equation_error_data():
     assert choice.reason
 
 
+def test_an_integrating_plant_keeps_least_squares():
+    # reference: an exact integrator y(k) = y(k−1) + 0.1 u(k−1) (pole at z = 1) with equation error
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(7)
+    u = rng.standard_normal(3000)
+    y = lfilter([0.0, 0.1], [1.0, -1.0], u) + lfilter([1.0], [1.0, -1.0], 0.01 * rng.standard_normal(3000))
+    choice = choose_estimator([(u, y, 0.01)], proposal=(1, 1, 1), estimate_offset=True, labels=["tank"])
+    assert choice.method == "ls" and choice.structure == (1, 1, 1)
+    assert "'tank'" in choice.reason and "integrating or unstable" in choice.reason
+
+
 def test_the_configuration_offers_exactly_the_registered_estimators():
     # one table: designer.config's constraint of identification.estimator and the registry
     from designer.config import REFERENCE
