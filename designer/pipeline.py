@@ -465,7 +465,8 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None) -> _Tuned:
     cert, Ms = _loop_certificate(section, vertices, values, domain, poly.labels)
     triples = _sampled_triples(vertices, dt, domain)
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
-    margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False).disk_margin) for t in triples]
+    margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False, delay=False).disk_margin)
+               for t in triples]
     return _Tuned(rho, poly, design_poly, res, obs, section, cert, Ms, _noise_gains(section, triples, dt),
                   margins)
 
@@ -712,16 +713,42 @@ def _loop_certificate(section, vertices, values, domain, labels):
     return certify_vertices(np.array(Ms), loop=loop, plant_set=hull), Ms
 
 
-def _robustness(section, plants, values):
-    """Margins and peak sensitivities of the deployed LMI loop per plant (analysis.margins)."""
+def _continuous_plants(models, vertices, domain) -> list:
+    """Per vertex, ``((A, B, C, D), dead_time_s)`` of the continuous delay-free plant whose ZOH
+    is the sampled vertex (the exact sampled delay margin needs it), or None when unknown: the
+    vertex itself in the continuous domain, the control model's delay-free part and dead time
+    (physical units, the model the discrete polytope sampled) in the discrete domain."""
+    if domain == "continuous":
+        return [(tuple(v), 0.0) for v in vertices]
+    out = []
+    for m in models:
+        c = getattr(m, "delay_free", None)
+        out.append(None if c is None else ((c.A, c.B, c.C, c.D), float(getattr(m, "dead_time_s", 0.0) or 0.0)))
+    return out
+
+
+def _robustness(section, plants, values, continuous=None):
+    """Margins and peak sensitivities of the deployed LMI loop per plant (analysis.margins).
+
+    ``continuous`` (from :func:`_continuous_plants`, one entry per plant) makes the delay margin
+    exact for fractional delays; an entry that is None, or whose ZOH is not the sampled plant,
+    falls back to whole samples exact and the fraction from the phase condition (the row's
+    ``delay_margin_method`` says which)."""
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
+    from identification.errors import DimensionError
 
     dt = values["controller.dt"]
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
     rows, curves, poles = [], [], []
-    for lab, triple in plants:
-        m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab)
+    for i, (lab, triple) in enumerate(plants):
+        cont = None if continuous is None else continuous[i]
+        try:
+            m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab,
+                             continuous=None if cont is None else cont[0],
+                             dead_time_s=0.0 if cont is None else cont[1])
+        except DimensionError:  # the continuous model is not this sampled vertex: no exact fraction
+            m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab)
         rows.append(m.robustness_row())
         curves.append(m.frequency_row())
         poles.append(m.z_poles_row())
@@ -996,7 +1023,8 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         with prog.stage("robustness of the deployed loop"):
             if section is not None:
                 rob_rows, curves, zpoles = _robustness(
-                    section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values)
+                    section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values,
+                    _continuous_plants(models, vertices, domain))
                 for row, g in zip(rob_rows, tuned.noise_gains, strict=True):
                     row["noise_to_control_gain"] = g
         status, stages = _lmi_status(res, obs, cert)

@@ -22,9 +22,17 @@ Figures (definitions as in python-control's ``stability_margins`` / ``disk_margi
   closest to 0 dB; phase margin: ``∠L + 180°`` at the gain crossovers (``|L| = 1``), the one
   smallest in magnitude; both computed on the exact state-space frequency response (dense
   grid, sign changes refined by Brent's method) rather than on a transfer-function polynomial;
-* delay margin: ``min_i (PM_i mod 360°) / ω_i`` over all gain crossovers (seconds), and the
-  largest whole number d of extra samples of input delay below it, checked by closed-loop
-  eigenvalues (stable with d, unstable with d + 1);
+* delay margin (:func:`delay_margin`): the sampled loop's, the largest extra input delay
+  τ >= 0 (fractional delays included) for which the discrete closed loop stays stable, and the
+  largest whole number d of extra samples within it. When the continuous delay-free plant is
+  given, an extra delay ``τ = (d + θ) dt`` on the ZOH input is modelled exactly (modified
+  z-transform: the input split between ``u[k−d−1]`` and ``u[k−d]`` with weights from matrix
+  exponentials, :meth:`identification.sampled.SampledModel.from_continuous`); whole samples
+  and ``_N_FRACTION`` fractions of every sample are scanned by closed-loop eigenvalues and the
+  first loss of stability (spectral radius >= 1) is bisected. With only the discrete plant the
+  whole samples are exact (eigenvalues) and the fraction comes from the phase condition of
+  ``L(e^{jω}) e^{−jωτ}`` at the gain crossovers, kept only inside the last stable sample (the
+  continuous formula ``PM/ω`` alone misses losses through |L| >= 1 near the Nyquist frequency);
 * disk margin: the symmetric (skew 0) disk margin ``α = 1/‖S − ½‖∞`` (Blight, Dailey &
   Gangsaas 1994; Seiler, Packard & Gahinet 2020) with the disk-based gain and phase margins;
 * ``peak_S``, ``peak_T``, ``peak_KS``: verified H∞ norms (upper bounds,
@@ -45,17 +53,26 @@ from scipy.optimize import brentq
 from designer.analysis.norms import hinf_norm_discrete
 from identification.errors import DimensionError
 
-__all__ = ["LoopMargins", "FrequencyCurves", "loop_margins", "loop_matrices", "N_CURVE_POINTS"]
+__all__ = ["LoopMargins", "FrequencyCurves", "DelayMargin", "delay_margin", "loop_margins",
+           "loop_matrices", "N_CURVE_POINTS"]
 
 #: Points of the returned frequency curves (log-spaced, plus the crossover frequencies).
 N_CURVE_POINTS = 200
 #: Dense grid (angles per sample) on which crossovers are bracketed before Brent refinement.
 _N_SEARCH = 4000
-#: The delay margin in samples is verified by eigenvalues up to this many samples (beyond, the
-#: value from the continuous delay margin is reported unverified) ...
+#: The delay margin is scanned by closed-loop eigenvalues up to this many samples of extra delay
+#: (beyond, the scanned range is reported as a lower bound, ``delay_margin_samples_checked``
+#: False).
 _MAX_DELAY_CHECK = 200
-#: ... and at most this many samples above the estimate from the continuous delay margin.
-_MAX_DELAY_WALK = 20
+#: Fractions of a sample checked inside every whole-sample interval of extra delay (the exact
+#: method): the loop can lose stability between two stable whole samples.
+_N_FRACTION = 4
+#: The bisection on the extra delay stops when its bracket is below this fraction of dt.
+_DELAY_XTOL = 1e-7
+#: Relative agreement (of the largest magnitude) required between the Markov parameters of the
+#: sampled plant and the ZOH of the continuous plant given for the exact delay margin: both
+#: must be the same plant, up to the rounding of an exact d2c / c2d round trip.
+_MARKOV_RTOL = 1e-6
 
 
 # --------------------------------------------------------------------------------------------
@@ -108,12 +125,12 @@ class LoopMargins:
     phase_crossover_w, gain_crossover_w : float
         Frequencies (rad/s) of the reported gain and phase margins (``nan`` when none).
     delay_margin_s : float
-        Smallest extra input delay (s) that destabilizes the loop through a gain crossover.
+        The sampled loop's delay margin (s): the largest extra input delay, fractional delays
+        included, for which the discrete closed loop stays stable (:func:`delay_margin`);
+        ``inf`` without gain crossover.
     delay_margin_samples : float
-        Largest whole number d of extra samples of input delay with a stable loop: the integer
-        below ``delay_margin_s / dt``, checked by the closed-loop eigenvalues to be stable at d
-        and unstable at d + 1 (for d <= 200, see ``delay_margin_samples_checked``); ``inf``
-        without gain crossover.
+        Largest whole number d of extra samples of input delay with ``d dt <= delay_margin_s``
+        (stable at d by the closed-loop eigenvalues); ``inf`` without gain crossover.
     disk_margin : float
         Symmetric disk margin α (lower bound).
     disk_gain_margin_db, disk_phase_margin_deg : float
@@ -121,7 +138,10 @@ class LoopMargins:
     peak_S, peak_T, peak_KS : float
         H∞ norms (upper bounds) of S, T and KS; ``KS`` in actuator units per sensor unit.
     delay_margin_samples_checked : bool
-        False when d > 200 (the integer below ``delay_margin_s / dt``, not checked).
+        False when no loss of stability was found within 200 samples of extra delay (the delay
+        margin is then that scanned range, a lower bound).
+    delay_margin_method : str
+        How the delay margin was obtained (:attr:`DelayMargin.method`).
     gain_crossovers_w, phase_crossovers_w : tuple of float
         All crossover frequencies found, rad/s.
     z_poles : ndarray, shape (N + nc,), complex
@@ -146,6 +166,7 @@ class LoopMargins:
     peak_T: float
     peak_KS: float
     delay_margin_samples_checked: bool = True
+    delay_margin_method: str = ""
     gain_crossovers_w: tuple = ()
     phase_crossovers_w: tuple = ()
     z_poles: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
@@ -161,6 +182,7 @@ class LoopMargins:
                    spectral_radius=float(self.spectral_radius),
                    delay_margin_samples=self.delay_margin_samples,
                    delay_margin_samples_checked=bool(self.delay_margin_samples_checked),
+                   delay_margin_method=self.delay_margin_method,
                    disk_gain_margin_db=self.disk_gain_margin_db,
                    disk_phase_margin_deg=self.disk_phase_margin_deg,
                    gain_crossover_w=self.gain_crossover_w,
@@ -379,26 +401,207 @@ def _disk_figures(alpha: float) -> tuple[float, float]:
     return float(20 * np.log10(gmax)), float(np.degrees(np.arccos((1 + gmin * gmax) / (gmin + gmax))))
 
 
-def _delay_samples(plant, controller, tau: float, dt: float) -> tuple[float, bool]:
-    """Largest d with a stable loop under d extra samples of input delay: the integer below
-    ``τ/dt``, then checked (and corrected) by the closed-loop eigenvalues at d (stable) and
-    d + 1 (unstable) when ``d <= _MAX_DELAY_CHECK``. Returns ``(d, checked)``."""
-    if not np.isfinite(tau):
-        return float("inf"), True
-    d = max(int(np.ceil(tau / dt - 1e-12)) - 1, 0)
-    if d > _MAX_DELAY_CHECK:
-        return float(d), False
+@dataclass(frozen=True)
+class DelayMargin:
+    """The sampled loop's delay margin (:func:`delay_margin`).
 
-    def stable(k):
-        return _radius(loop_matrices(_with_input_delay(plant, k), controller)["Acl"]) < 1.0
+    Attributes
+    ----------
+    seconds : float
+        Largest extra input delay τ (s) found stable: every delay in ``[0, τ]`` keeps the
+        discrete closed loop stable on the checked points, and one above τ (within
+        ``_DELAY_XTOL dt``) does not; ``inf`` when the loop has no gain crossover.
+    samples : float
+        Largest whole number d of extra samples with ``d dt <= seconds`` (stable at d).
+    checked : bool
+        False when no loss was found within ``_MAX_DELAY_CHECK`` samples (``seconds`` is then
+        that range, a lower bound).
+    method : str
+        ``"exact"`` (ZOH of the continuous plant with the extra delay, eigenvalues and
+        bisection) or ``"whole samples exact, fraction from the phase condition"``.
+    """
 
-    bottom = max(d - _MAX_DELAY_WALK, 0)
-    while d > bottom and not stable(d):  # (d = 0 is the loop itself, known to be stable)
+    seconds: float
+    samples: float
+    checked: bool
+    method: str
+
+
+_EXACT = "exact"
+_PHASE = "whole samples exact, fraction from the phase condition"
+
+
+def _markov(A, B, C, count: int) -> np.ndarray:
+    out, x = [], B
+    for _ in range(count):
+        out.append(float((C @ x)[0, 0]))
+        x = A @ x
+    return np.array(out)
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{A t}, ∫_0^t e^{A s} ds B)`` from one exponential of the augmented matrix."""
+    from scipy.linalg import expm
+
+    n = A.shape[0]
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n] = A * t
+    big[:n, n:] = B * t
+    E = expm(big)
+    return E[:n, :n], E[:n, n:]
+
+
+def _continuous_family(P, continuous, dead_time_s: float, dt: float):
+    """``τ -> (A, B, C)``: the exact sampled plant with ``dead_time_s + τ`` of input dead time,
+    after checking that at τ = 0 it is the plant ``P`` (Markov parameters)."""
+    from identification.sampled import FRACTION_TOL, SampledModel
+
+    if len(continuous) != 4:
+        raise DimensionError(f"delay_margin: continuous must be (A, B, C, D) of the delay-free plant, got "
+                             f"{len(continuous)} matrices")
+    A, B, C, D = (np.atleast_2d(np.asarray(x, dtype=float)) for x in continuous)
+    if not (np.isfinite(dead_time_s) and dead_time_s >= 0):
+        raise DimensionError(f"delay_margin: dead_time_s must be a finite number >= 0 s, got {dead_time_s!r}")
+
+    n = A.shape[0]
+    B = B.reshape(n, 1)
+    C = C.reshape(1, n)
+    Dv = float(D.reshape(-1)[0])
+    Phi, G_full = _zoh(A, B, dt)
+
+    def family(tau: float):
+        # SampledModel.from_continuous with dead_time_s + τ, one matrix exponential per call:
+        # Γ[:, d] = ∫_0^{dt−f} e^{As} ds B and Γ[:, d+1] = e^{A(dt−f)} ∫_0^f e^{As} ds B, whose sum is
+        # ∫_0^{dt} e^{As} ds B
+        total = dead_time_s + tau
+        d = int(np.floor(total / dt + FRACTION_TOL))
+        f = max(0.0, total - d * dt)
+        if f < FRACTION_TOL * dt:
+            f = 0.0
+        m = d + (1 if (f > 0 or Dv != 0.0) else 0)
+        Gamma = np.zeros((n, m + 1))
+        J = np.zeros((1, m + 1))
+        if f > 0:
+            G1 = _zoh(A, B, dt - f)[1]
+            Gamma[:, d] = G1[:, 0]
+            Gamma[:, d + 1] = (G_full - G1)[:, 0]
+        else:
+            Gamma[:, d] = G_full[:, 0]
+        if Dv != 0.0:
+            J[0, d + 1] = Dv
+        return SampledModel(Phi, Gamma, C, J, dt, dead_time_s=total).augmented()
+
+    A0, B0, C0 = family(0.0)
+    count = 2 * max(P[0].shape[0], A0.shape[0]) + 2
+    h, h0 = _markov(*P, count), _markov(A0, B0, C0, count)
+    scale = max(float(np.max(np.abs(h))), float(np.max(np.abs(h0))), np.finfo(float).tiny)
+    if np.max(np.abs(h - h0)) > _MARKOV_RTOL * scale:
+        raise DimensionError(
+            "delay_margin: the continuous plant (sampled with ZOH at dt = "
+            f"{dt:g} s and dead time {dead_time_s:g} s) is not the sampled plant: Markov parameters differ "
+            f"by {np.max(np.abs(h - h0)) / scale:.3g} of their largest magnitude (expected <= {_MARKOV_RTOL:g})")
+    return family
+
+
+def delay_margin(plant, controller, dt: float, *, continuous=None, dead_time_s: float = 0.0,
+                 phase_delays=None) -> DelayMargin:
+    """The sampled loop's delay margin: the largest extra input delay, fractional delays
+    included, for which the discrete closed loop ``u = K(z) y`` stays stable.
+
+    Parameters
+    ----------
+    plant : (A, B, C) or SampledModel
+        Strictly proper sampled plant at ``dt`` (as :func:`loop_margins`).
+    controller : (Ac, Bc, Cc, Dc) or control.StateSpace
+        Discrete controller at ``dt``.
+    dt : float
+        Sample time, s.
+    continuous : (A, B, C, D), optional
+        The continuous delay-free plant (time in s) whose ZOH at ``dt`` with ``dead_time_s`` of
+        input dead time is ``plant`` (checked on the Markov parameters). Given, the margin is
+        exact: the extra delay ``τ = (d + θ) dt`` enters through
+        :meth:`~identification.sampled.SampledModel.from_continuous` (the modified
+        z-transform), whole samples and ``_N_FRACTION`` fractions of each are scanned by the
+        closed-loop spectral radius, and the first loss of stability is bisected to
+        ``_DELAY_XTOL dt``. Without it, whole samples are exact (the plant with d delay
+        states) and the fraction inside the last stable sample is the smallest phase-condition
+        delay ``phase_delays`` there (else the last stable whole sample).
+    dead_time_s : float
+        Input dead time already in ``plant`` (s), with ``continuous``.
+    phase_delays : sequence of float, optional
+        ``(PM_i mod 360°) / ω_i`` (s) at the gain crossovers of ``L``; computed when None. An
+        empty sequence (no gain crossover) gives an infinite margin: ``|L| < 1`` at every
+        frequency keeps every whole-sample delay stable (small gain), and the exact method also
+        checks the fractions of the first sample.
+
+    Returns
+    -------
+    DelayMargin
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise DimensionError(f"delay_margin: dt must be a finite number > 0 s, got {dt!r}")
+    P = _plant(plant)
+    K = _controller(controller, dt)
+    family = None if continuous is None else _continuous_family(P, continuous, float(dead_time_s), dt)
+    method = _PHASE if family is None else _EXACT
+    if phase_delays is None:
+        phase_delays = _phase_delays(loop_matrices(P, K)["L"], dt)
+    phase_delays = sorted(float(t) for t in phase_delays)
+
+    def stable(tau: float) -> bool:
+        if family is None:
+            d = int(round(tau / dt))
+            return _radius(loop_matrices(_with_input_delay(P, d), K)["Acl"]) < 1.0
+        return _radius(loop_matrices(family(tau), K)["Acl"]) < 1.0
+
+    if not stable(0.0):
+        return DelayMargin(0.0, 0.0, True, method)
+    if not phase_delays:
+        if family is not None:
+            for i in range(1, _N_FRACTION + 1):
+                tau = i * dt / _N_FRACTION
+                if not stable(tau):
+                    return _bisected(stable, (i - 1) * dt / _N_FRACTION, tau, dt, method)
+        return DelayMargin(float("inf"), float("inf"), True, method)
+    steps = range(1, _N_FRACTION + 1) if family is not None else (_N_FRACTION,)
+    last = 0.0
+    for j in range(_MAX_DELAY_CHECK):
+        for i in steps:
+            tau = (j + i / _N_FRACTION) * dt
+            if stable(tau):
+                last = tau
+                continue
+            if family is not None:
+                return _bisected(stable, last, tau, dt, method)
+            inside = [t for t in phase_delays if j * dt < t <= (j + 1) * dt * (1 + 1e-12)]
+            return DelayMargin(float(inside[0]) if inside else j * dt, float(j), True, method)
+    return DelayMargin(_MAX_DELAY_CHECK * dt, float(_MAX_DELAY_CHECK), False, method)
+
+
+def _bisected(stable, lo: float, hi: float, dt: float, method: str) -> DelayMargin:
+    """Bisect the first loss of stability in ``(lo, hi]`` (stable at lo, unstable at hi)."""
+    while hi - lo > _DELAY_XTOL * dt:
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    d = int(np.floor(lo / dt + 1e-9))
+    while d > 0 and (d * dt > lo or not stable(d * dt)):
         d -= 1
-    top = d + _MAX_DELAY_WALK
-    while d < top and stable(d + 1):
-        d += 1
-    return float(d), True
+    return DelayMargin(float(lo), float(d), True, method)
+
+
+def _phase_delays(L, dt: float) -> list[float]:
+    """``(PM_i mod 360°) / ω_i`` (s) at the gain crossovers of ``L`` above DC (a crossover at DC is
+    not moved by a delay)."""
+    gain_th, _ = _crossovers(L, _search_grid(L[0]))
+    out = []
+    for t in gain_th:
+        if t > 0:
+            pm = float(np.remainder(np.degrees(np.angle(_response(L, t)[0])), 360.0) - 180.0)
+            out.append(float(np.radians(np.remainder(pm, 360.0)) / (t / dt)))
+    return out
 
 
 def _slow_frequencies(z: np.ndarray, dt: float) -> list[float]:
@@ -424,7 +627,8 @@ def _curves(mats, dt: float, important_w, slow_w) -> FrequencyCurves:
     return FrequencyCurves(**out)
 
 
-def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool = True) -> LoopMargins:
+def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool = True,
+                 continuous=None, dead_time_s: float = 0.0, delay: bool = True) -> LoopMargins:
     """Classical robustness figures of the sampled loop ``u = K(z) y`` (module doc).
 
     Parameters
@@ -440,6 +644,13 @@ def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool 
         Plant label carried into the result.
     curves : bool
         Compute the frequency curves.
+    continuous : (A, B, C, D), optional
+        The continuous delay-free plant whose ZOH (with ``dead_time_s``) is ``plant``: the delay
+        margin is then exact for fractional delays (:func:`delay_margin`).
+    dead_time_s : float
+        Input dead time (s) of ``plant`` beyond ``continuous``.
+    delay : bool
+        Compute the delay margin (False: ``nan``, for callers that need the other figures only).
 
     Returns
     -------
@@ -466,19 +677,23 @@ def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool 
         if pms:
             i = int(np.argmin(np.abs(pms)))
             pm, w_gc = pms[i], gain_th[i] / dt
-            taus = [np.radians(np.remainder(p, 360.0)) / (t / dt) for p, t in zip(pms, gain_th, strict=True)
-                    if t > 0]  # a crossover at DC is not moved by a delay
-            tau = float(min(taus)) if taus else float("inf")
+            taus = [float(np.radians(np.remainder(p, 360.0)) / (t / dt))
+                    for p, t in zip(pms, gain_th, strict=True) if t > 0]  # DC is not moved by a delay
         else:
-            pm, w_gc, tau = float("inf"), float("nan"), float("inf")
-        d_samples, d_checked = _delay_samples(P, K, tau, dt)
+            pm, w_gc, taus = float("inf"), float("nan"), []
+        if delay:
+            dm = delay_margin(P, K, dt, continuous=continuous, dead_time_s=dead_time_s, phase_delays=taus)
+            tau, d_samples, d_checked, d_method = dm.seconds, dm.samples, dm.checked, dm.method
+        else:
+            tau = d_samples = float("nan")
+            d_checked, d_method = False, "not computed"
         peak_S = hinf_norm_discrete(*mats["S"])
         peak_T = hinf_norm_discrete(*mats["T"])
         peak_KS = hinf_norm_discrete(*mats["KS"])
         alpha = 1.0 / hinf_norm_discrete(*mats["S_half"])
     else:
         gm_db = pm = tau = d_samples = alpha = 0.0
-        d_checked = True
+        d_checked, d_method = True, "the loop is not closed-loop stable"
         w_pc = w_gc = float("nan")
         peak_S = peak_T = peak_KS = float("inf")
     dgm, dpm = _disk_figures(alpha)
@@ -491,7 +706,7 @@ def loop_margins(plant, controller, dt: float, *, label: str = "", curves: bool 
         plant=label, dt=float(dt), closed_loop_stable=bool(stable), spectral_radius=rho,
         gain_margin_db=gm_db, phase_margin_deg=float(pm), phase_crossover_w=float(w_pc),
         gain_crossover_w=float(w_gc), delay_margin_s=float(tau), delay_margin_samples=float(d_samples),
-        delay_margin_samples_checked=bool(d_checked),
+        delay_margin_samples_checked=bool(d_checked), delay_margin_method=d_method,
         disk_margin=float(alpha), disk_gain_margin_db=dgm, disk_phase_margin_deg=dpm,
         peak_S=float(peak_S), peak_T=float(peak_T), peak_KS=float(peak_KS),
         gain_crossovers_w=tuple(t / dt for t in gain_th), phase_crossovers_w=tuple(t / dt for t in phase_th),

@@ -194,10 +194,17 @@ class ObserverResult(GainResult):
         return np.zeros(0, dtype=complex) if self.certification is None else self.certification.random_poles
 
     def to_dict(self) -> dict:
-        inside = (self.certification.vertex_in_region if self.certification is not None
-                  else (False,) * len(self.poles))
+        """The synthesis.json ``observer`` entry: one vertex row per label. A gain that was not
+        found (infeasible, solver error) has no poles: its rows carry ``poles: []`` and
+        ``in_region: false`` rather than being left out."""
+        n = len(self.labels)
+        poles = tuple(self.poles) if len(self.poles) == n else (np.zeros(0, dtype=complex),) * n
+        inside = (tuple(self.certification.vertex_in_region) if self.certification is not None
+                  else ())
+        if len(inside) != n:
+            inside = (False,) * n
         verts = [VertexReport(lab, float("nan"), float("nan"), ps, ok).to_dict(self.dt)
-                 for lab, ps, ok in zip(self.labels, self.poles, inside, strict=True)]
+                 for lab, ps, ok in zip(self.labels, poles, inside, strict=True)]
         for v in verts:
             v.pop("hinf")
             v.pop("h2")
