@@ -43,6 +43,7 @@ __all__ = [
     "MAX_JSON_DEPTH",
     "MAX_INT_DIGITS",
     "MAX_NUMBER_CHARS",
+    "named_bounds",
 ]
 
 SCHEMA_VERSION = 2
@@ -307,3 +308,14 @@ def read_artifact(path: str | os.PathLike, kind: str, *, label: str | None = Non
         raise ConfigError(f"{label}: expected a JSON object at the top level, got {type(doc).__name__}")
     validate(doc, kind, source=label)
     return doc
+
+
+def named_bounds(bounds) -> tuple[dict, dict]:
+    """``(synthesis, deployed)`` of a ``bounds`` entry (gains.json ``lmi.bounds``, synthesis.json
+    ``bounds``, sweep.json ``points[i].bounds``). A file written before the bounds were named
+    (``bounds.{hinf, h2}``) held the synthesis bounds: they are read as such."""
+    b = bounds if isinstance(bounds, dict) else {}
+    if "synthesis" in b or "deployed" in b:
+        syn, dep = b.get("synthesis"), b.get("deployed")
+        return (syn if isinstance(syn, dict) else {}), (dep if isinstance(dep, dict) else {})
+    return {k: b[k] for k in ("hinf", "h2") if k in b}, {}

@@ -382,8 +382,9 @@ def _cmd_sweep(args) -> int:
     for i, pt in enumerate(doc["points"]):
         tag = " (config)" if pt.get("baseline") else (" <- recommended" if i == rec else "")
         w = pt["worst"]
-        print(f"{i:>3} {pt['params']} {pt['status']:<11} H-inf {_fmt(pt['bounds'].get('hinf'))} "
-              f"H2 {_fmt(pt['bounds'].get('h2'))} worst settle {_fmt(w.get('settling_time_s'))} s "
+        dep = (pt["bounds"].get("deployed") or {})
+        print(f"{i:>3} {pt['params']} {pt['status']:<11} deployed loop H-inf {_fmt(dep.get('hinf'))} "
+              f"H2 {_fmt(dep.get('h2'))} worst settle {_fmt(w.get('settling_time_s'))} s "
               f"TV {_fmt(w.get('control_tv'))} {'pass' if pt['ok'] else 'FAIL'}{tag}")
     for p in written:
         print(f"wrote {p}")

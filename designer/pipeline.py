@@ -755,6 +755,45 @@ def _robustness(section, plants, values, continuous=None):
     return rows, curves, poles
 
 
+#: What ``lmi.bounds.deployed`` bounds (gains.json).
+DEPLOYED_CHANNEL = ("the deployed sampled loop as the runtime runs it, from a load disturbance at the plant "
+                    "input (actuator units) to the output error y - r (sensor units): the synthesis's "
+                    "w -> z channel (w enters like u, z = y) in user units; the largest verified norm over "
+                    "the vertices")
+
+
+def _deployed_bounds(section, plants, dt) -> dict:
+    """``lmi.bounds.deployed``: the worst vertex's H∞ and H2 norms of the deployed sampled loop
+    on the synthesis's channel (input disturbance to output error, user units), each with the
+    vertex it comes from; None (both) when there is no deployed controller.
+
+    Parameters
+    ----------
+    section : dict or None
+        ``lmi.controller``.
+    plants : list of (str, (A, B, C))
+        Labelled strictly proper sampled vertex plants, deviation units.
+    dt : float
+        Controller sample time, s.
+    """
+    from .analysis.norms import h2_norm_discrete, hinf_norm_discrete
+    from .control.deploy import closed_loop_system
+
+    out = {"hinf": None, "h2": None, "hinf_plant": None, "h2_plant": None, "channel": DEPLOYED_CHANNEL,
+           "vertices": []}
+    if section is None or not plants:
+        return out
+    for lab, t in plants:
+        A, B, C, D = closed_loop_system(t, section, dt)
+        ch = (A, B[:, :1], C[:1], D[:1, :1])  # d_in -> e
+        out["vertices"].append({"plant": lab, "hinf": float(hinf_norm_discrete(*ch)),
+                                "h2": float(h2_norm_discrete(*ch))})
+    for key in ("hinf", "h2"):
+        worst = max(out["vertices"], key=lambda r: r[key])
+        out[key], out[f"{key}_plant"] = worst[key], worst["plant"]
+    return out
+
+
 # ---------------------------------------------------------------------------------------
 # stage 5: RFL
 # ---------------------------------------------------------------------------------------
@@ -1021,10 +1060,11 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         vertices = _vertex_models_physical(poly, values, domain)
         rob_rows, curves, zpoles = [], [], []
         with prog.stage("robustness of the deployed loop"):
+            labelled = list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True))
+            deployed_bounds = _deployed_bounds(section, labelled, dt)
             if section is not None:
-                rob_rows, curves, zpoles = _robustness(
-                    section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values,
-                    _continuous_plants(models, vertices, domain))
+                rob_rows, curves, zpoles = _robustness(section, labelled, values,
+                                                       _continuous_plants(models, vertices, domain))
                 for row, g in zip(rob_rows, tuned.noise_gains, strict=True):
                     row["noise_to_control_gain"] = g
         status, stages = _lmi_status(res, obs, cert)
@@ -1044,7 +1084,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
                                 n_plants=len(labels) + values["validation.interior_points"],
                                 n_controllers=2 + (thesis is not None))
         gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
-                                rfl)
+                                rfl, deployed_bounds)
         with prog.stage("closed-loop validation"):
             compiling.wait()
             plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
@@ -1121,9 +1161,13 @@ def _units(values) -> dict:
     return {"input": values["units.input"], "output": values["units.output"], "time": "s"}
 
 
-def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, rfl):
+def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, rfl,
+                    deployed_bounds=None):
     proved = cert is not None and cert.proved  # the same rule as _lmi_status: one truth
-    lmi = {"status": status, "domain": domain, "stages": stages, "bounds": dict(res.bounds),
+    # bounds named for what they bound: the state feedback (normalized units) and the deployed loop
+    bounds = {"synthesis": {"hinf": res.bounds.get("hinf"), "h2": res.bounds.get("h2")},
+              "deployed": deployed_bounds or _deployed_bounds(None, [], values["controller.dt"])}
+    lmi = {"status": status, "domain": domain, "stages": stages, "bounds": bounds,
            "controller": section,
            "design": {"K": None if res.K is None else np.asarray(res.K).tolist(),
                       "L": None if obs.L is None else np.asarray(obs.L).tolist(),
@@ -1292,7 +1336,10 @@ def _point_summary(result: DesignResult, params: dict) -> dict:
     rob = (val.get("robustness") or {}).get("lmi") or []
     dm = [r["disk_margin"] for r in rob if isinstance(r.get("disk_margin"), (int, float))]
     worst["disk_margin"] = min(dm) if dm else None
-    return {"params": params, "status": lmi["status"], "bounds": dict(lmi["bounds"]),
+    b = lmi["bounds"]  # both named bounds; the sweep's figure and console show the deployed loop's
+    bounds = {"synthesis": dict(b["synthesis"]),
+              "deployed": {"hinf": b["deployed"]["hinf"], "h2": b["deployed"]["h2"]}}
+    return {"params": params, "status": lmi["status"], "bounds": bounds,
             "verdict": {k: v["pass"] for k, v in val["verdict"].items()}, "worst": worst,
             "failure": result.failure, "ok": result.ok}
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+from .artifacts import named_bounds
+
 __all__ = ["design_summary_lines"]
 
 
@@ -22,11 +24,24 @@ def _f(x, fmt=".3g") -> str:
     return format(x, fmt)
 
 
-def _bounds(lmi) -> str:
-    b = lmi.get("bounds") or {}
-    parts = [f"{name} bound {_f(b.get(key), '.4g')}" for key, name in (("hinf", "H-inf"), ("h2", "H2"))
-             if isinstance(b.get(key), (int, float))]
-    return (", " + ", ".join(parts)) if parts else ""
+def _numbers(b: dict, fmt: str = ".4g") -> list[str]:
+    return [f"{name} {_f(b.get(key), fmt)}" for key, name in (("hinf", "H-inf"), ("h2", "H2"))
+            if isinstance(b.get(key), (int, float)) and not isinstance(b.get(key), bool)]
+
+
+def _bounds_lines(lmi, uy: str, uu: str) -> list[str]:
+    """One line per named bound: the deployed loop's (user units) first, then the synthesis's."""
+    syn, dep = named_bounds(lmi.get("bounds"))
+    out = []
+    parts = _numbers(dep)
+    if parts:
+        worst = {dep.get("hinf_plant"), dep.get("h2_plant")} - {None}
+        out.append(f"  deployed loop (input disturbance to output error, {uy} per {uu}, worst vertex"
+                   + (f" {', '.join(sorted(worst))}" if worst else "") + "): " + ", ".join(parts))
+    parts = _numbers(syn)
+    if parts:
+        out.append("  synthesis bounds (state feedback on the polytope, normalized units): " + ", ".join(parts))
+    return out
 
 
 def design_summary_lines(gains: dict, validation: dict) -> list[str]:
@@ -34,10 +49,12 @@ def design_summary_lines(gains: dict, validation: dict) -> list[str]:
     lmi, rfl = gains["lmi"], gains["rfl"]
     units = gains.get("units") or {}
     uy = units.get("output") or "output units"
-    out = [f"LMI ({lmi.get('domain')}): {lmi['status'].upper()}{_bounds(lmi)}"]
+    uu = units.get("input") or "input units"
+    out = [f"LMI ({lmi.get('domain')}): {lmi['status'].upper()}"]
     st = lmi.get("stages") or {}
     out.append("  synthesis " + str(st.get("synthesis")) + ", observer " + str(st.get("observer"))
                + ", deployed loop " + str(st.get("deployed_loop")))
+    out += _bounds_lines(lmi, uy, uu)
     cert = (gains.get("certificate") or {}).get("lmi")
     if cert:
         out.append("  " + cert["statement"])

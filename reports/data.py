@@ -39,6 +39,8 @@ __all__ = [
     "region_boundary_z",
     "densify",
     "sweep_points",
+    "named_bounds",
+    "sweep_bound",
     "HUGE",
 ]
 
@@ -615,6 +617,30 @@ def boundary_points(region: Mapping | None) -> list[np.ndarray]:
     for piece in l(r.get("pieces"))[:50]:
         add(d(piece).get("boundary"))
     return out
+
+
+# ----------------------------------------------------------------------------------------
+# bounds, named for what they bound
+# ----------------------------------------------------------------------------------------
+def named_bounds(bounds: Any) -> tuple[Mapping, Mapping]:
+    """``(synthesis, deployed)`` of a ``bounds`` entry: gains.json ``lmi.bounds``, synthesis.json
+    ``bounds``, sweep.json ``points[i].bounds`` (each ``{hinf, h2}``; deployed may be empty).
+    Files written before the bounds were named carry ``bounds.{hinf, h2}``: those were the
+    state-feedback synthesis bounds, and are read as such."""
+    b = d(bounds)
+    if "synthesis" in b or "deployed" in b:
+        return d(b.get("synthesis")), d(b.get("deployed"))
+    return {k: b[k] for k in ("hinf", "h2") if k in b}, {}
+
+
+def sweep_bound(point: Mapping, key: str) -> tuple[float | None, str]:
+    """``(value, which)``: the bound ``key`` ("hinf" / "h2") a sweep point shows: the deployed
+    loop's (user units) when present, else the synthesis bound (normalized units, older files)."""
+    syn, dep = named_bounds(d(point).get("bounds"))
+    v = num(dep.get(key), allow_inf=True)
+    if v is not None:
+        return v, "deployed"
+    return num(syn.get(key), allow_inf=True), "synthesis"
 
 
 # ----------------------------------------------------------------------------------------

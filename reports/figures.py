@@ -1645,10 +1645,13 @@ def sweep_table(sweep: Mapping | None) -> dict[str, Any]:
         for k in d(p.get("params")):
             if text(k) not in keys:
                 keys.append(text(k))
-    hinf = np.array([num(d(p.get("bounds")).get("hinf"), allow_inf=True) or np.nan
-                     for p in pts], float)
-    h2 = np.array([num(d(p.get("bounds")).get("h2"), allow_inf=True) or np.nan for p in pts],
-                  float)
+    # the deployed loop's bounds (user units); a file without them shows the synthesis bounds
+    hinf_w = [D.sweep_bound(p, "hinf") for p in pts]
+    h2_w = [D.sweep_bound(p, "h2") for p in pts]
+    hinf = np.array([v if v is not None else np.nan for v, _ in hinf_w], float)
+    h2 = np.array([v if v is not None else np.nan for v, _ in h2_w], float)
+    which = {"hinf": _which([w for v, w in hinf_w if v is not None]),
+             "h2": _which([w for v, w in h2_w if v is not None])}
     worst = {}
     for k, _ in EFFORT_KEYS + (("rejection_time_s", ""),):
         worst[k] = np.array([num(d(p.get("worst")).get(k), allow_inf=True) or np.nan
@@ -1656,14 +1659,27 @@ def sweep_table(sweep: Mapping | None) -> dict[str, Any]:
     passed = [D.point_passed(p) for p in pts]
     status = [text(p.get("status")) for p in pts]
     return {"points": pts, "keys": keys, "hinf": hinf, "h2": h2, "worst": worst,
-            "passed": passed, "status": status}
+            "passed": passed, "status": status, "which": which}
+
+
+#: How each named bound is labelled in the sweep's figure and table.
+BOUND_LABELS = {"deployed": "deployed loop (worst vertex, user units)",
+                "synthesis": "synthesis bound (state feedback, normalized units)",
+                "mixed": "deployed loop where known, else synthesis bound"}
+
+
+def _which(kinds: list[str]) -> str:
+    kinds = set(kinds)
+    return kinds.pop() if len(kinds) == 1 else ("mixed" if kinds else "deployed")
 
 
 def pareto_figure(sweep: Mapping | None, *, gains: Mapping | None = None) -> Figure | None:
-    """The design trade-off of a sweep: H∞ bound (or H2) vs worst control effort, coloured
-    by the worst rejection time; the Pareto front of the passing points and the chosen design
-    marked. Reads ``sweep.points[i].{params, status, bounds.{hinf, h2}, verdict, worst.{
-    control_tv, rejection_time_s, noise_to_control_gain}}``."""
+    """The design trade-off of a sweep: the deployed loop's H∞ norm (or H2; worst vertex, user
+    units) vs worst control effort, coloured by the worst rejection time; the Pareto front of
+    the passing points and the chosen design marked. Reads ``sweep.points[i].{params, status,
+    bounds.deployed.{hinf, h2}, verdict, worst.{control_tv, rejection_time_s,
+    noise_to_control_gain}}`` (older files: ``bounds.{hinf, h2}``, the synthesis bounds, so
+    labelled)."""
     tb = sweep_table(sweep)
     n = len(tb["points"])
     if n == 0:
@@ -1720,11 +1736,11 @@ def pareto_figure(sweep: Mapping | None, *, gains: Mapping | None = None) -> Fig
         logx = bool(np.nanmin(eff[ok]) > 0 and np.nanmax(eff[ok]) / np.nanmin(eff[ok]) > 30)
         logy = bool(np.nanmin(bound[ok]) > 0 and np.nanmax(bound[ok]) / np.nanmin(bound[ok])
                     > 30)
+        norm = "H∞" if bound_key == "hinf" else "H2"
+        what = BOUND_LABELS[tb["which"][bound_key]]
         panels.append({"cell": [0, len(panels), 1, 1],
-                       "title": f"{'H∞' if bound_key == 'hinf' else 'H2'} bound vs "
-                                f"{elabel.replace('worst ', '')}",
-                       "xlabel": elabel, "ylabel": f"{'H∞' if bound_key == 'hinf' else 'H2'} "
-                                                   "bound", "items": items,
+                       "title": f"{norm}, {what.split(' (')[0]}, vs {elabel.replace('worst ', '')}",
+                       "xlabel": elabel, "ylabel": f"{norm}: {what}", "items": items,
                        "xlog": logx, "ylog": logy})
     if not panels:
         return None

@@ -750,7 +750,9 @@ def _section_robustness(art: Mapping, figs: _Figures) -> Html:
                                  "peak |T|", "peak |KS|"], rows, cls="compact",
                                 caption=f"{c}: classical margins of the loop broken at the "
                                         "plant input, per plant (∞: the margin does not "
-                                        "exist); peaks absolute (dB)"))
+                                        "exist); delay margin: the sampled loop's, the largest "
+                                        "extra input delay (fractions of a sample included) that "
+                                        "keeps it stable; peaks absolute (dB)"))
         else:
             parts.append(_missing(f"No robustness entries for {c} (validation.json "
                                   f"robustness.{c})."))
@@ -848,7 +850,9 @@ def _section_tradeoff(art: Mapping, figs: _Figures) -> Html:
     parts.append(figs.add(F.pareto_figure(sweep, gains=art.get("gains")),
                           "The sweep's points have no bound and control effort to plot."))
     chosen = D.chosen_index(sweep, art.get("gains"))
-    heads = ["#"] + tb["keys"] + ["status", "H∞ bound", "H2 bound", "verdict",
+    what = {k: ("deployed loop" if w == "deployed" else "synthesis bound" if w == "synthesis"
+                else "deployed loop / synthesis bound") for k, w in tb["which"].items()}
+    heads = ["#"] + tb["keys"] + ["status", f"H∞, {what['hinf']}", f"H2, {what['h2']}", "verdict",
                                   "worst TV(u)", "worst noise→u", "worst rejection [s]"]
     rows = []
     for i, p in enumerate(tb["points"]):
@@ -862,9 +866,12 @@ def _section_tradeoff(art: Mapping, figs: _Figures) -> Html:
                        _ok(tb["passed"][i]), cell(tb["worst"]["control_tv"][i]),
                        cell(tb["worst"]["noise_to_control_gain"][i]),
                        cell(tb["worst"]["rejection_time_s"][i])])
+    note = ("; H∞ / H2: the deployed sampled loop's norms from a load disturbance at the plant input "
+            "to the output error, worst vertex, user units" if "deployed" in tb["which"].values()
+            else "; H∞ / H2: the state-feedback synthesis bounds (normalized units)")
     parts.append(_table(heads, rows, cls="compact sweep",
-                        caption="Sweep points (★: the chosen design)" if chosen is not None
-                        else "Sweep points"))
+                        caption=("Sweep points (★: the chosen design)" if chosen is not None
+                                 else "Sweep points") + note))
     return Html("".join(parts))
 
 
@@ -1103,7 +1110,9 @@ def _section_lmi(art: Mapping, figs: _Figures) -> Html:
     if basis.get("description"):
         parts.append(f"<p>State basis: {_e(text(basis.get('description'), 400))}</p>")
     solver = d(s.get("solver"))
-    bounds = d(s.get("bounds")) or d(lmi.get("bounds"))
+    syn_b, _ = D.named_bounds(s.get("bounds"))
+    lsyn_b, dep_b = D.named_bounds(lmi.get("bounds"))
+    bounds = syn_b or lsyn_b  # the synthesis bounds: what the per-vertex LMI norms are checked against
     design = d(lmi.get("design"))
     kv = []
     dom = s.get("domain") or lmi.get("domain")
@@ -1115,8 +1124,13 @@ def _section_lmi(art: Mapping, figs: _Figures) -> Html:
         kv.append(["solver", f"{text(solver.get('name')) or '—'} "
                              f"({text(solver.get('status')) or '—'}, "
                              f"{_fnum(solver.get('solve_time_s'), 3)} s)"])
-    kv.append(["H∞ bound (LMI)", bounds.get("hinf")])
-    kv.append(["H2 bound (LMI)", bounds.get("h2")])
+    kv.append(["H∞ bound, synthesis (state feedback on the polytope, normalized units)", bounds.get("hinf")])
+    kv.append(["H2 bound, synthesis (state feedback on the polytope, normalized units)", bounds.get("h2")])
+    if dep_b:
+        worst = ", ".join(sorted({text(dep_b.get("hinf_plant")), text(dep_b.get("h2_plant"))} - {""}))
+        kv.append(["H∞, deployed loop (input disturbance → output error, user units, worst vertex"
+                   + (f" {worst}" if worst else "") + ")", dep_b.get("hinf")])
+        kv.append(["H2, deployed loop (same channel)", dep_b.get("h2")])
     K = s.get("K") if s.get("K") is not None else (lmi.get("K") if lmi.get("K") is not None
                                                    else design.get("K"))
     kv.append(["state-feedback gain K (u = K x)", _fmatrix(K)])
@@ -1168,8 +1182,9 @@ def _section_lmi(art: Mapping, figs: _Figures) -> Html:
         if vrows:
             parts.append(_table(["vertex", "H∞ (certified)", "H∞ bound", "H∞ ≤ bound",
                                  "H2 (certified)", "H2 bound", "H2 ≤ bound", "poles in region"],
-                                vrows, caption="Bounds from the LMI vs norms computed "
-                                               "independently per vertex"))
+                                vrows, caption="Synthesis bounds from the LMI (state feedback, "
+                                               "normalized units) vs norms computed independently "
+                                               "per vertex"))
         cert = d(s.get("certification"))
         crows = [[text(d(c).get("name")), _ok(d(c).get("ok")), text(d(c).get("detail"))]
                  for c in l(cert.get("checks"))[:100]]

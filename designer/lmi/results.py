@@ -139,7 +139,9 @@ class SynthesisResult(GainResult):
         The same gain in the canonical basis (``K T⁻¹``; equal to K for user vertices).
     X : ndarray (n, n) or None
         Common Lyapunov matrix (polytope basis).
-    bounds : dict ``{"hinf": γ or None, "h2": ν or None}`` guaranteed over the polytope for K.
+    bounds : dict ``{"hinf": γ or None, "h2": ν or None}`` guaranteed over the polytope for K
+        (the state feedback, in the polytope's normalized units; synthesis.json
+        ``bounds.synthesis``).
     optimum : dict ``{"hinf", "h2"}`` bounds of the first (optimal) stage before any gain stage.
     vertices : tuple of VertexReport
     objective : Objective
@@ -162,7 +164,8 @@ class SynthesisResult(GainResult):
         out.update({
             "K": _matrix(self.K),
             "K_canonical": _matrix(self.K_canonical),
-            "bounds": {"hinf": num(self.bounds.get("hinf")), "h2": num(self.bounds.get("h2"))},
+            # named for what they bound: the state feedback on the polytope, in its normalized units
+            "bounds": {"synthesis": {"hinf": num(self.bounds.get("hinf")), "h2": num(self.bounds.get("h2"))}},
             "optimum": {k: num(v) for k, v in self.optimum.items()},
             "objective": self.objective.to_spec(),
             "scaling": self.scaling,

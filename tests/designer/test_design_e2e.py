@@ -109,7 +109,8 @@ def test_the_thesis_lmi_design_is_reported_as_it_is(tmp_path, capsys):
     fail = [ln for ln in err.splitlines() if "design failed" in ln]
     assert len(fail) == 1
     g = json.loads((tmp_path / "t" / "gains.json").read_text())
-    assert g["lmi"]["bounds"]["hinf"] == pytest.approx(0.04107, rel=2e-3)  # previous releases: 0.04106
+    # the state-feedback synthesis bound (previous releases: 0.04106, as lmi.bounds.hinf)
+    assert g["lmi"]["bounds"]["synthesis"]["hinf"] == pytest.approx(0.04107, rel=2e-3)
     assert not (g["lmi"]["status"] == "certified" and g["verdict"]["lmi"]["pass"])
     with pytest.raises(ConfigError):
         Controller.from_json(tmp_path / "t" / "gains.json", kind="lmi")

@@ -62,8 +62,9 @@ def test_sweep_points_equal_independent_designs(folder, capsys):
         capsys.readouterr()
         g = json.loads((folder / f"d_{rho:g}" / "gains.json").read_text())
         assert p["status"] == g["lmi"]["status"]
-        for k in ("hinf", "h2"):
-            assert p["bounds"][k] == pytest.approx(g["lmi"]["bounds"][k], rel=1e-9)
+        for which in ("synthesis", "deployed"):
+            for k in ("hinf", "h2"):
+                assert p["bounds"][which][k] == pytest.approx(g["lmi"]["bounds"][which][k], rel=1e-9)
         assert p["verdict"] == {k: v["pass"] for k, v in g["verdict"].items()}
 
 

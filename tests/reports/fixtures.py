@@ -50,6 +50,8 @@ REGION = {"alpha": 0.5, "disk_radius": 40.0, "disk_center": 0.0, "min_damping": 
 OBSERVER_REGION = {"alpha": 2.0, "disk_radius": 80.0, "disk_center": 0.0, "min_damping": 0.5}
 N_INTERIOR = 4
 N_RANDOM = 25
+#: The fixture's deployed-loop norms (gains.json lmi.bounds.deployed, user units).
+DEPLOYED_HINF, DEPLOYED_H2 = 0.234, 0.871
 
 
 def _complex_list(z) -> list:
@@ -206,7 +208,7 @@ def _synthesis(models: list[dict], rng: np.random.Generator) -> dict:
         "schema_version": 2,
         "status": "certified" if all(v["in_region"] for v in verts) else "uncertified",
         "K": K.tolist(),
-        "bounds": {"hinf": hinf_bound, "h2": 0.6 * hinf_bound},
+        "bounds": {"synthesis": {"hinf": hinf_bound, "h2": 0.6 * hinf_bound}},
         "vertices": verts,
         "solver": {"name": "CLARABEL", "status": "optimal", "solve_time_s": 0.042},
         "objective": {"hinf_weight": 1.0, "h2_weight": 1.0},
@@ -450,7 +452,10 @@ def _gains(models: list[dict], syn: dict) -> dict:
         "lmi": {"status": status, "domain": "continuous",
                 "stages": {"synthesis": syn["status"], "observer": "certified",
                            "deployed_loop": None},
-                "bounds": syn["bounds"],
+                "bounds": {"synthesis": dict(syn["bounds"]["synthesis"]),
+                           "deployed": {"hinf": DEPLOYED_HINF, "h2": DEPLOYED_H2,
+                                        "hinf_plant": "asymmetric", "h2_plant": "asymmetric",
+                                        "channel": "input disturbance to output error"}},
                 "controller": {"F": (0.5 * np.eye(4)).tolist(), "Gu": np.zeros((4, 1)).tolist(),
                                "Gy": np.zeros((4, 1)).tolist(), "K": np.zeros((1, 4)).tolist(),
                                "integrator": None, "anti_windup": "conditional"},
@@ -515,7 +520,8 @@ def sweep_artifact() -> dict:
             params = {"lmi.region.alpha": alpha, "lmi.objective.hinf_weight": wgt}
             if alpha >= 3.0:
                 points.append({"params": params, "status": "infeasible",
-                               "bounds": {"hinf": None, "h2": None}, "verdict": None,
+                               "bounds": {"synthesis": {"hinf": None, "h2": None},
+                                          "deployed": {"hinf": None, "h2": None}}, "verdict": None,
                                "worst": None, "ok": False})
                 continue
             hinf = 0.02 * (1 + alpha) ** 1.5 / wgt ** 0.2
@@ -524,7 +530,8 @@ def sweep_artifact() -> dict:
             noise = 5.0 * (1 + alpha) ** 1.7 * (1 + 0.1 * wgt)
             ok = rej <= 6.0 and tv <= 3000.0
             points.append({"params": params, "status": "certified",
-                           "bounds": {"hinf": hinf, "h2": 3.1 * hinf},
+                           "bounds": {"synthesis": {"hinf": 3.0 * hinf, "h2": 9.3 * hinf},
+                                      "deployed": {"hinf": hinf, "h2": 3.1 * hinf}},
                            "verdict": {"LMI": ok, "RFL": True},
                            "worst": {"control_tv": tv, "rejection_time_s": rej,
                                      "noise_to_control_gain": noise}, "ok": ok})
@@ -552,7 +559,8 @@ def gains_v2(art: dict) -> dict:
                                  "constant",
                 "stages": {"synthesis": "certified", "observer": "certified",
                            "deployed_loop": "certified (common quadratic Lyapunov function)"},
-                "bounds": syn["bounds"],
+                "bounds": {"synthesis": dict(syn["bounds"]["synthesis"]),
+                           "deployed": {"hinf": DEPLOYED_HINF, "h2": DEPLOYED_H2}},
                 "controller": {"F": np.eye(n + 1).tolist(), "Gu": [[0.0]] * (n + 1),
                                "Gy": [[0.1]] * (n + 1), "K": [syn["K"][0] + [0.0]],
                                "integrator": {"Kq": -0.4}, "anti_windup": "conditional"},

@@ -516,7 +516,9 @@ def test_pareto_figure_marks_the_chosen_design_and_skips_infeasible_points(full)
     chosen = [i for i, p in enumerate(sweep["points"])
               if p["params"] == {"lmi.region.alpha": 0.5, "lmi.objective.hinf_weight": 1.0}][0]
     assert star["x"][0] == pytest.approx(sweep["points"][chosen]["worst"]["control_tv"])
-    assert star["y"][0] == pytest.approx(sweep["points"][chosen]["bounds"]["hinf"])
+    # the sweep shows the deployed loop's H∞ (user units), and says so
+    assert star["y"][0] == pytest.approx(sweep["points"][chosen]["bounds"]["deployed"]["hinf"])
+    assert "deployed loop" in fig.spec["panels"][0]["ylabel"]
     drawn = sum(len(it["x"]) for it in fig.spec["panels"][0]["items"]
                 if it.get("gid") in ("sweep-pass", "sweep-fail", "sweep-unknown"))
     feasible = sum(p["status"] == "certified" for p in sweep["points"])

@@ -305,7 +305,7 @@ def test_summary_badges_follow_the_artifacts(full, stub_drawing):
 
 def test_vertex_table_compares_certified_norms_with_the_bound(full, stub_drawing):
     syn = full["synthesis"]
-    syn["vertices"][1]["hinf"] = syn["bounds"]["hinf"] * 1.01  # above the bound
+    syn["vertices"][1]["hinf"] = syn["bounds"]["synthesis"]["hinf"] * 1.01  # above the bound
     c = _parse(build_report(full))
     (rows,) = [t["rows"] for t in c.tables if t["rows"] and t["rows"][0][0] == "vertex"]
     verdicts = [r[3] for r in rows[1:]]

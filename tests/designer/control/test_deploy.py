@@ -257,9 +257,9 @@ def test_anti_windup_bounds_the_integrator_overshoot():
 def test_seal_gains_checksum_round_trip():
     raw = G.document(seal=False)
     raw["lmi"]["controller"]["F"] = np.asarray(raw["lmi"]["controller"]["F"])  # numpy is fine
-    raw["lmi"]["bounds"]["hinf"] = float("inf")
+    raw["lmi"]["bounds"]["synthesis"]["hinf"] = float("inf")
     sealed = deploy.seal_gains(raw)
-    assert sealed["schema_version"] == 2 and sealed["lmi"]["bounds"]["hinf"] == "inf"
+    assert sealed["schema_version"] == 2 and sealed["lmi"]["bounds"]["synthesis"]["hinf"] == "inf"
     back = json.loads(json.dumps(sealed, indent=3))
     assert gains_checksum(back) == sealed["checksum"]["value"]
     assert deploy.seal_gains(back) == sealed  # idempotent

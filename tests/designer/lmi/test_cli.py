@@ -62,5 +62,5 @@ def test_console_script_subprocess(tmp_path):
     # COMPleib HE1 stored Riccati optimum (state-feedback H∞) 0.06014628438500843; the H∞-only
     # design then gives up 1 % of it for a small gain
     assert abs(doc["optimum"]["hinf"] - 0.06014628438500843) <= 1e-4 * 0.06014628438500843
-    assert doc["bounds"]["hinf"] <= 1.01 * doc["optimum"]["hinf"] * (1 + 1e-6)
+    assert doc["bounds"]["synthesis"]["hinf"] <= 1.01 * doc["optimum"]["hinf"] * (1 + 1e-6)
     assert doc["gain"]["norm"] <= doc["gain"]["norm_before"]

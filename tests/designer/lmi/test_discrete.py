@@ -234,7 +234,8 @@ def test_plant_file_with_dt_through_the_cli(tmp_path):
     assert cli.main(["synthesize", str(path), "--out", str(out)]) == 0
     doc = read_artifact(out / "synthesis.json", "synthesis")
     assert doc["domain"] == "discrete" and doc["dt"] == 0.1 and doc["status"] == "certified"
-    np.testing.assert_allclose(doc["bounds"]["h2"], riccati_h2_discrete(*_args(p)), rtol=RICCATI_RTOL)
+    np.testing.assert_allclose(doc["bounds"]["synthesis"]["h2"], riccati_h2_discrete(*_args(p)),
+                               rtol=RICCATI_RTOL)
     assert doc["lmi_region"]["plane"] == "z" and "poles_s" in doc["vertices"][0]
 
 

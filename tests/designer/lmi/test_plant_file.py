@@ -98,7 +98,7 @@ def test_synthesis_document_validates_and_round_trips(tmp_path):
     assert rp["count"] == 200 and rp["all_in_region"] and len(rp["poles"]) == 200 * 3
     assert {"name", "status", "solve_time_s"} <= set(back["solver"])
     for v in back["vertices"]:
-        assert v["in_region"] and v["hinf"] <= back["bounds"]["hinf"]
+        assert v["in_region"] and v["hinf"] <= back["bounds"]["synthesis"]["hinf"]
 
 
 def test_infeasible_document_validates(tmp_path):
