@@ -1006,6 +1006,8 @@ def _failure_line(lmi_sec, verdicts, res, obs, cert) -> str | None:
         return "LMI deployed loop not proved stable: " + (failed[0].statement if failed else "no certificate")
     v = verdicts.get("lmi")
     if v is not None and not v["pass"]:
+        if not v.get("failed"):
+            return "LMI controller fails its verdict (no failed check recorded)"
         f = v["failed"][0]
         more = len(v["failed"]) - 1
         return (f"LMI controller fails requirement '{f['requirement']}' in scenario '{f['scenario']}' on "
@@ -1115,7 +1117,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
     found += _saturation_warnings(validation["summary"])
     failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
     for name, v in verdicts.items():
-        if not v["pass"] and name != "lmi":
+        if not v["pass"] and name != "lmi" and v.get("failed"):
             f = v["failed"][0]
             found.append(f"controller '{name}' fails requirement '{f['requirement']}' in scenario "
                          f"'{f['scenario']}' on plant '{f['plant']}' ({f['value']:.4g} vs {f['limit']:.4g})"

@@ -24,20 +24,25 @@ def _f(x, fmt=".3g") -> str:
     return format(x, fmt)
 
 
-def _numbers(b: dict, fmt: str = ".4g") -> list[str]:
-    return [f"{name} {_f(b.get(key), fmt)}" for key, name in (("hinf", "H-inf"), ("h2", "H2"))
-            if isinstance(b.get(key), (int, float)) and not isinstance(b.get(key), bool)]
+def _numbers(b: dict, fmt: str = ".4g", *, plants: bool = False) -> list[str]:
+    """``"H-inf 0.234"`` (with ``" on 'vertex'"`` when ``plants`` and known) per numeric bound."""
+    out = []
+    for key, name in (("hinf", "H-inf"), ("h2", "H2")):
+        v = b.get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            where = b.get(f"{key}_plant") if plants else None
+            out.append(f"{name} {_f(v, fmt)}" + (f" on '{where}'" if where else ""))
+    return out
 
 
 def _bounds_lines(lmi, uy: str, uu: str) -> list[str]:
     """One line per named bound: the deployed loop's (user units) first, then the synthesis's."""
     syn, dep = named_bounds(lmi.get("bounds"))
     out = []
-    parts = _numbers(dep)
+    parts = _numbers(dep, plants=True)
     if parts:
-        worst = {dep.get("hinf_plant"), dep.get("h2_plant")} - {None}
-        out.append(f"  deployed loop (input disturbance to output error, {uy} per {uu}, worst vertex"
-                   + (f" {', '.join(sorted(worst))}" if worst else "") + "): " + ", ".join(parts))
+        out.append(f"  deployed loop (input disturbance to output error, {uy} per {uu}, worst vertex): "
+                   + ", ".join(parts))
     parts = _numbers(syn)
     if parts:
         out.append("  synthesis bounds (state feedback on the polytope, normalized units): " + ", ".join(parts))

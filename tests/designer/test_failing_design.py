@@ -98,3 +98,12 @@ def test_observer_infeasible_in_every_domain_exits_1_with_marked_artifacts(tmp_p
     assert [v["poles"] for v in s["observer"]["vertices"]] == [[], []]
     v = json.loads((out / "validation.json").read_text())
     assert "lmi" not in v["robustness"] and np.isfinite(len(v["verdict"]))
+
+
+def test_a_failed_verdict_without_failed_checks_still_gives_one_failure_line():
+    from designer.pipeline import _failure_line
+
+    line = _failure_line({"status": "certified"}, {"lmi": {"pass": False, "failed": [], "worst": None}},
+                         None, None, None)
+    assert line is not None and "LMI controller fails its verdict" in line
+    assert _failure_line({"status": "certified"}, {"lmi": {"pass": True, "failed": []}}, None, None, None) is None

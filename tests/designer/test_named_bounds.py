@@ -93,8 +93,8 @@ def test_console_names_each_bound_for_what_it_bounds():
     assert lines[0] == "LMI (discrete): CERTIFIED"  # no unnamed bound on the status line
     (dep,) = [ln for ln in lines if "deployed loop (" in ln]
     (syn,) = [ln for ln in lines if "synthesis bounds" in ln]
-    assert "H-inf 0.2341" in dep and "H2 0.8712" in dep and "deg per V" in dep
-    assert "asymmetric, symmetric" in dep
+    assert "H-inf 0.2341 on 'symmetric'" in dep and "H2 0.8712 on 'asymmetric'" in dep
+    assert "deg per V" in dep and "worst vertex" in dep
     assert "H-inf 0.4269" in syn and "normalized units" in syn and "state feedback" in syn
     old = design_summary_lines(_gains({"hinf": 0.4269, "h2": 5.428}), {})
     assert any("synthesis bounds" in ln and "0.4269" in ln for ln in old)
