@@ -762,7 +762,7 @@ DEPLOYED_CHANNEL = ("the deployed sampled loop as the runtime runs it, from a lo
                     "the vertices")
 
 
-def _deployed_bounds(section, plants, dt) -> dict:
+def _deployed_bounds(section, plants, dt, scales=None) -> dict:
     """``lmi.bounds.deployed``: the worst vertex's H∞ and H2 norms of the deployed sampled loop
     on the synthesis's channel (input disturbance to output error, user units), each with the
     vertex it comes from; None (both) when there is no deployed controller.
@@ -775,6 +775,10 @@ def _deployed_bounds(section, plants, dt) -> dict:
         Labelled strictly proper sampled vertex plants, deviation units.
     dt : float
         Controller sample time, s.
+    scales : (input_scale, output_scale), optional
+        The polytope's normalization: ``normalized.{hinf, h2}`` are then the same norms in the
+        synthesis's normalized units (``input_scale / output_scale`` times), comparable with
+        ``lmi.bounds.synthesis``.
     """
     from .analysis.norms import h2_norm_discrete, hinf_norm_discrete
     from .control.deploy import closed_loop_system
@@ -791,6 +795,10 @@ def _deployed_bounds(section, plants, dt) -> dict:
     for key in ("hinf", "h2"):
         worst = max(out["vertices"], key=lambda r: r[key])
         out[key], out[f"{key}_plant"] = worst[key], worst["plant"]
+    if scales is not None:
+        f = float(scales[0]) / float(scales[1])
+        out["normalized"] = {"hinf": out["hinf"] * f, "h2": out["h2"] * f,
+                             "rule": "x input_scale / output_scale: the synthesis's normalized units"}
     return out
 
 
@@ -1063,7 +1071,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         rob_rows, curves, zpoles = [], [], []
         with prog.stage("robustness of the deployed loop"):
             labelled = list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True))
-            deployed_bounds = _deployed_bounds(section, labelled, dt)
+            deployed_bounds = _deployed_bounds(section, labelled, dt, _scales(values))
             if section is not None:
                 rob_rows, curves, zpoles = _robustness(section, labelled, values,
                                                        _continuous_plants(models, vertices, domain))

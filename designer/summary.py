@@ -41,8 +41,9 @@ def _bounds_lines(lmi, uy: str, uu: str) -> list[str]:
     out = []
     parts = _numbers(dep, plants=True)
     if parts:
+        norm = _numbers(dep.get("normalized") if isinstance(dep.get("normalized"), dict) else {})
         out.append(f"  deployed loop (input disturbance to output error, {uy} per {uu}, worst vertex): "
-                   + ", ".join(parts))
+                   + ", ".join(parts) + (f" (normalized units: {', '.join(norm)})" if norm else ""))
     parts = _numbers(syn)
     if parts:
         out.append("  synthesis bounds (state feedback on the polytope, normalized units): " + ", ".join(parts))

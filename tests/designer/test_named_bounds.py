@@ -43,7 +43,7 @@ def test_deployed_bounds_are_the_worst_vertex_norms_of_the_deployed_loop():
     dt = 0.05
     plants = _plants(dt)
     sec = _section(plants[0][1], dt)
-    got = _deployed_bounds(sec, [(lab, m.augmented()) for lab, m in plants], dt)
+    got = _deployed_bounds(sec, [(lab, m.augmented()) for lab, m in plants], dt, scales=(4.0, 0.5))
     assert got["channel"] == DEPLOYED_CHANNEL
     Ac, By, _Br, Cc, Dy = deploy.controller_state_space(sec, dt)
     K = control.ss(Ac, By, Cc, Dy, dt)
@@ -63,6 +63,9 @@ def test_deployed_bounds_are_the_worst_vertex_norms_of_the_deployed_loop():
     worst_2 = max(ref, key=lambda k: ref[k][1])
     assert got["hinf"] == ref[worst_h][0] and got["hinf_plant"] == worst_h
     assert got["h2"] == pytest.approx(ref[worst_2][1], rel=H2_RTOL) and got["h2_plant"] == worst_2
+    # in the synthesis's normalized units (u_n = du / 4, y_n = dy / 0.5): 8 times the user-unit norms
+    assert got["normalized"]["hinf"] == pytest.approx(8.0 * got["hinf"], rel=1e-12)
+    assert got["normalized"]["h2"] == pytest.approx(8.0 * got["h2"], rel=1e-12)
 
 
 def test_no_deployed_controller_gives_empty_deployed_bounds():
@@ -89,12 +92,14 @@ def _gains(bounds):
 def test_console_names_each_bound_for_what_it_bounds():
     lines = design_summary_lines(_gains({"synthesis": {"hinf": 0.4269, "h2": 5.428},
                                          "deployed": {"hinf": 0.2341, "h2": 0.8712, "hinf_plant": "symmetric",
-                                                      "h2_plant": "asymmetric"}}), {})
+                                                      "h2_plant": "asymmetric",
+                                                      "normalized": {"hinf": 0.5243, "h2": 1.951}}}), {})
     assert lines[0] == "LMI (discrete): CERTIFIED"  # no unnamed bound on the status line
     (dep,) = [ln for ln in lines if "deployed loop (" in ln]
     (syn,) = [ln for ln in lines if "synthesis bounds" in ln]
     assert "H-inf 0.2341 on 'symmetric'" in dep and "H2 0.8712 on 'asymmetric'" in dep
     assert "deg per V" in dep and "worst vertex" in dep
+    assert "(normalized units: H-inf 0.5243, H2 1.951)" in dep
     assert "H-inf 0.4269" in syn and "normalized units" in syn and "state feedback" in syn
     old = design_summary_lines(_gains({"hinf": 0.4269, "h2": 5.428}), {})
     assert any("synthesis bounds" in ln and "0.4269" in ln for ln in old)

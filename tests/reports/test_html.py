@@ -312,6 +312,22 @@ def test_vertex_table_compares_certified_norms_with_the_bound(full, stub_drawing
     assert verdicts == ["pass", "FAIL", "pass"]
 
 
+def test_bounds_are_named_for_what_they_bound_and_old_files_still_read(full, stub_drawing):
+    doc = build_report(full)
+    assert "H∞ bound, synthesis (state feedback on the polytope, normalized units)" in doc
+    assert "H∞, deployed loop (input disturbance → output error, user units, worst vertex" in doc
+    # a run written before the bounds were named: its flat bounds were the synthesis bounds
+    flat = dict(full["synthesis"]["bounds"]["synthesis"])
+    full["synthesis"]["bounds"] = dict(flat)
+    full["gains"]["lmi"]["bounds"] = dict(flat)
+    old = build_report(full)
+    assert "H∞ bound, synthesis (state feedback on the polytope, normalized units)" in old
+    assert "deployed loop (input disturbance" not in old
+    c = _parse(old)
+    (rows,) = [t["rows"] for t in c.tables if t["rows"] and t["rows"][0][0] == "vertex"]
+    assert [r[3] for r in rows[1:]] == ["pass", "pass", "pass"]  # still checked against the bound
+
+
 def test_render_report_writes_atomically_and_deterministically(run_dir):
     path = render_report(run_dir)
     assert path == run_dir / "report.html"
