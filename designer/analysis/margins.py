@@ -127,10 +127,10 @@ class LoopMargins:
     delay_margin_s : float
         The sampled loop's delay margin (s): the largest extra input delay, fractional delays
         included, for which the discrete closed loop stays stable (:func:`delay_margin`);
-        ``inf`` without gain crossover.
+        ``inf`` when ``|L| < 1`` at every frequency.
     delay_margin_samples : float
         Largest whole number d of extra samples of input delay with ``d dt <= delay_margin_s``
-        (stable at d by the closed-loop eigenvalues); ``inf`` without gain crossover.
+        (stable at d by the closed-loop eigenvalues); ``inf`` with ``delay_margin_s``.
     disk_margin : float
         Symmetric disk margin α (lower bound).
     disk_gain_margin_db, disk_phase_margin_deg : float
@@ -530,9 +530,9 @@ def delay_margin(plant, controller, dt: float, *, continuous=None, dead_time_s: 
         Input dead time already in ``plant`` (s), with ``continuous``.
     phase_delays : sequence of float, optional
         ``(PM_i mod 360°) / ω_i`` (s) at the gain crossovers of ``L``; computed when None. An
-        empty sequence (no gain crossover) gives an infinite margin: ``|L| < 1`` at every
-        frequency keeps every whole-sample delay stable (small gain), and the exact method also
-        checks the fractions of the first sample.
+        empty sequence (no gain crossover) with ``|L| < 1`` gives an infinite margin: small gain
+        keeps every whole-sample delay stable, and the exact method also checks the fractions
+        of the first sample. (No crossover with ``|L| > 1`` everywhere is scanned as usual.)
 
     Returns
     -------
@@ -556,7 +556,9 @@ def delay_margin(plant, controller, dt: float, *, continuous=None, dead_time_s: 
 
     if not stable(0.0):
         return DelayMargin(0.0, 0.0, True, method)
-    if not phase_delays:
+    # no gain crossover and |L| < 1 (at one frequency, so at all): small gain for whole samples
+    small_gain = not phase_delays and abs(_response(loop_matrices(P, K)["L"], np.pi / 2)[0]) < 1.0
+    if small_gain:
         if family is not None:
             for i in range(1, _N_FRACTION + 1):
                 tau = i * dt / _N_FRACTION
