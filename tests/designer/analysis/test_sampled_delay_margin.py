@@ -115,6 +115,38 @@ def test_integer_and_fraction_against_a_fine_discretization_of_the_continuous_lo
     assert np.max(np.abs(control.poles(cl))) < 1
 
 
+def _feedthrough_radius(a, b, k, D, dt, theta):
+    """Closed-loop spectral radius of ``G(s) = b/(s + a) + D`` under ``u = −k y`` with an extra
+    delay ``θ dt`` (θ <= 1), written by hand: the sample at ``k dt`` sees the input held before
+    it (``u[k−1]`` for 0 <= θ < 1, ``u[k−2]`` at θ = 1), the state the split ZOH input."""
+    phi = np.exp(-a * dt)
+    gam = b / a * (1 - phi)
+    if theta < 1:
+        b1 = b / a * (1 - np.exp(-a * (1 - theta) * dt))  # u[k] acts during the last (1 − θ) dt
+        M = np.array([[phi - k * b1, gam - b1 - k * D * b1], [-k, -k * D]])  # state [x; u[k−1]]
+    else:
+        M = np.array([[phi, gam, 0.0], [-k, 0.0, -k * D], [0.0, 1.0, 0.0]])  # [x; u[k−1]; u[k−2]]
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def test_a_feedthrough_loses_stability_at_a_whole_sample():
+    """The integer case: with a feedthrough the sample sees one more input step as soon as the
+    extra delay reaches a whole sample, so the margin is exactly one sample (stable below it,
+    unstable at it), as on two vertices of the bundled example."""
+    a, b, k, D, dt = 0.84, 2.5, 3.65, 0.13, 0.1
+    cont = ([[-a]], [[b]], [[1.0]], [[D]])
+    plant = SampledModel.from_continuous(*cont, dt).augmented()
+    r = delay_margin(plant, _gain(-k), dt, continuous=cont)
+    np.testing.assert_allclose(r.seconds, dt, rtol=CLOSED_FORM_RTOL)
+    assert r.seconds < dt and r.samples == 0
+    assert max(_feedthrough_radius(a, b, k, D, dt, t) for t in np.linspace(0, 1 - STEP, 400)) < 1
+    assert _feedthrough_radius(a, b, k, D, dt, 1.0) > 1
+    # python-control, one whole sample: unstable
+    L = -control.series(control.ss(*plant, 0, dt), control.ss(*_gain(-k), dt))
+    cl = control.feedback(1, L * control.tf([1], [1, 0], dt))
+    assert np.max(np.abs(control.poles(cl))) > 1
+
+
 def test_dead_time_in_the_plant_is_subtracted_exactly():
     dt = 0.01
     A, B, C, D = [[0.0, 1.0], [-25.0, -2.0]], [[0.0], [25.0]], [[1.0, 0.0]], [[0.0]]
