@@ -723,7 +723,8 @@ def _continuous_plants(models, vertices, domain) -> list:
     out = []
     for m in models:
         c = getattr(m, "delay_free", None)
-        out.append(None if c is None else ((c.A, c.B, c.C, c.D), float(getattr(m, "dead_time_s", 0.0) or 0.0)))
+        dead = float(getattr(m, "dead_time_s", 0.0) or 0.0)
+        out.append(None if c is None else ((c.A, c.B, c.C, c.D), dead))
     return out
 
 
@@ -734,9 +735,10 @@ def _robustness(section, plants, values, continuous=None):
     exact for fractional delays; an entry that is None, or whose ZOH is not the sampled plant,
     falls back to whole samples exact and the fraction from the phase condition (the row's
     ``delay_margin_method`` says which)."""
+    from identification.errors import DimensionError
+
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
-    from identification.errors import DimensionError
 
     dt = values["controller.dt"]
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)

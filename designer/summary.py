@@ -46,7 +46,8 @@ def _bounds_lines(lmi, uy: str, uu: str) -> list[str]:
                    + ", ".join(parts) + (f" (normalized units: {', '.join(norm)})" if norm else ""))
     parts = _numbers(syn)
     if parts:
-        out.append("  synthesis bounds (state feedback on the polytope, normalized units): " + ", ".join(parts))
+        out.append("  synthesis bounds (state feedback on the polytope, normalized units): "
+                   + ", ".join(parts))
     return out
 
 

@@ -499,7 +499,8 @@ def _continuous_family(P, continuous, dead_time_s: float, dt: float):
         raise DimensionError(
             "delay_margin: the continuous plant (sampled with ZOH at dt = "
             f"{dt:g} s and dead time {dead_time_s:g} s) is not the sampled plant: Markov parameters differ "
-            f"by {np.max(np.abs(h - h0)) / scale:.3g} of their largest magnitude (expected <= {_MARKOV_RTOL:g})")
+            f"by {np.max(np.abs(h - h0)) / scale:.3g} of their largest magnitude "
+            f"(expected <= {_MARKOV_RTOL:g})")
     return family
 
 

@@ -106,4 +106,5 @@ def test_a_failed_verdict_without_failed_checks_still_gives_one_failure_line():
     line = _failure_line({"status": "certified"}, {"lmi": {"pass": False, "failed": [], "worst": None}},
                          None, None, None)
     assert line is not None and "LMI controller fails its verdict" in line
-    assert _failure_line({"status": "certified"}, {"lmi": {"pass": True, "failed": []}}, None, None, None) is None
+    ok = {"lmi": {"pass": True, "failed": []}}
+    assert _failure_line({"status": "certified"}, ok, None, None, None) is None
