@@ -465,7 +465,8 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None, data=None) -
     cert, Ms = _loop_certificate(section, vertices, values, domain, poly.labels, models=models, data=data)
     triples = _sampled_triples(vertices, dt, domain)
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
-    margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False).disk_margin) for t in triples]
+    margins = [float(loop_margins(t, (Ac, By, Cc, Dy), dt, curves=False, delay=False).disk_margin)
+               for t in triples]
     return _Tuned(rho, poly, design_poly, res, obs, section, cert, Ms, _noise_gains(section, triples, dt),
                   margins)
 
@@ -745,20 +746,95 @@ def _loop_certificate(section, vertices, values, domain, labels, *, models=None,
                             require_robust=values.get("certificate.uncertainty", "required") != "reported"), Ms
 
 
-def _robustness(section, plants, values):
-    """Margins and peak sensitivities of the deployed LMI loop per plant (analysis.margins)."""
+def _continuous_plants(models, vertices, domain) -> list:
+    """Per vertex, ``((A, B, C, D), dead_time_s)`` of the continuous delay-free plant whose ZOH
+    is the sampled vertex (the exact sampled delay margin needs it), or None when unknown: the
+    vertex itself in the continuous domain, the control model's delay-free part and dead time
+    (physical units, the model the discrete polytope sampled) in the discrete domain."""
+    if domain == "continuous":
+        return [(tuple(v), 0.0) for v in vertices]
+    out = []
+    for m in models:
+        c = getattr(m, "delay_free", None)
+        dead = float(getattr(m, "dead_time_s", 0.0) or 0.0)
+        out.append(None if c is None else ((c.A, c.B, c.C, c.D), dead))
+    return out
+
+
+def _robustness(section, plants, values, continuous=None):
+    """Margins and peak sensitivities of the deployed LMI loop per plant (analysis.margins).
+
+    ``continuous`` (from :func:`_continuous_plants`, one entry per plant) makes the delay margin
+    exact for fractional delays; an entry that is None, or whose ZOH is not the sampled plant,
+    falls back to whole samples exact and the fraction from the phase condition (the row's
+    ``delay_margin_method`` says which)."""
+    from identification.errors import DimensionError
+
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
 
     dt = values["controller.dt"]
     Ac, By, _Br, Cc, Dy = controller_state_space(section, dt)
     rows, curves, poles = [], [], []
-    for lab, triple in plants:
-        m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab)
+    for i, (lab, triple) in enumerate(plants):
+        cont = None if continuous is None else continuous[i]
+        try:
+            m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab,
+                             continuous=None if cont is None else cont[0],
+                             dead_time_s=0.0 if cont is None else cont[1])
+        except DimensionError:  # the continuous model is not this sampled vertex: no exact fraction
+            m = loop_margins(triple, (Ac, By, Cc, Dy), dt, label=lab)
         rows.append(m.robustness_row())
         curves.append(m.frequency_row())
         poles.append(m.z_poles_row())
     return rows, curves, poles
+
+
+#: What ``lmi.bounds.deployed`` bounds (gains.json).
+DEPLOYED_CHANNEL = ("the deployed sampled loop as the runtime runs it, from a load disturbance at the plant "
+                    "input (actuator units) to the output error y - r (sensor units): the synthesis's "
+                    "w -> z channel (w enters like u, z = y) in user units; the largest verified norm over "
+                    "the vertices")
+
+
+def _deployed_bounds(section, plants, dt, scales=None) -> dict:
+    """``lmi.bounds.deployed``: the worst vertex's H∞ and H2 norms of the deployed sampled loop
+    on the synthesis's channel (input disturbance to output error, user units), each with the
+    vertex it comes from; None (both) when there is no deployed controller.
+
+    Parameters
+    ----------
+    section : dict or None
+        ``lmi.controller``.
+    plants : list of (str, (A, B, C))
+        Labelled strictly proper sampled vertex plants, deviation units.
+    dt : float
+        Controller sample time, s.
+    scales : (input_scale, output_scale), optional
+        The polytope's normalization: ``normalized.{hinf, h2}`` are then the same norms in the
+        synthesis's normalized units (``input_scale / output_scale`` times), comparable with
+        ``lmi.bounds.synthesis``.
+    """
+    from .analysis.norms import h2_norm_discrete, hinf_norm_discrete
+    from .control.deploy import closed_loop_system
+
+    out = {"hinf": None, "h2": None, "hinf_plant": None, "h2_plant": None, "channel": DEPLOYED_CHANNEL,
+           "vertices": []}
+    if section is None or not plants:
+        return out
+    for lab, t in plants:
+        A, B, C, D = closed_loop_system(t, section, dt)
+        ch = (A, B[:, :1], C[:1], D[:1, :1])  # d_in -> e
+        out["vertices"].append({"plant": lab, "hinf": float(hinf_norm_discrete(*ch)),
+                                "h2": float(h2_norm_discrete(*ch))})
+    for key in ("hinf", "h2"):
+        worst = max(out["vertices"], key=lambda r: r[key])
+        out[key], out[f"{key}_plant"] = worst[key], worst["plant"]
+    if scales is not None:
+        f = float(scales[0]) / float(scales[1])
+        out["normalized"] = {"hinf": out["hinf"] * f, "h2": out["h2"] * f,
+                             "rule": "x input_scale / output_scale: the synthesis's normalized units"}
+    return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -973,6 +1049,8 @@ def _failure_line(lmi_sec, verdicts, res, obs, cert) -> str | None:
         return "LMI deployed loop not proved stable: " + (failed[0].statement if failed else "no certificate")
     v = verdicts.get("lmi")
     if v is not None and not v["pass"]:
+        if not v.get("failed"):
+            return "LMI controller fails its verdict (no failed check recorded)"
         f = v["failed"][0]
         more = len(v["failed"]) - 1
         return (f"LMI controller fails requirement '{f['requirement']}' in scenario '{f['scenario']}' on "
@@ -1028,9 +1106,11 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         vertices = _vertex_models_physical(poly, values, domain)
         rob_rows, curves, zpoles = [], [], []
         with prog.stage("robustness of the deployed loop"):
+            labelled = list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True))
+            deployed_bounds = _deployed_bounds(section, labelled, dt, _scales(values))
             if section is not None:
-                rob_rows, curves, zpoles = _robustness(
-                    section, list(zip(labels, _sampled_triples(vertices, dt, domain), strict=True)), values)
+                rob_rows, curves, zpoles = _robustness(section, labelled, values,
+                                                       _continuous_plants(models, vertices, domain))
                 for row, g in zip(rob_rows, tuned.noise_gains, strict=True):
                     row["noise_to_control_gain"] = g
         status, stages = _lmi_status(res, obs, cert)
@@ -1050,7 +1130,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
                                 n_plants=len(labels) + values["validation.interior_points"],
                                 n_controllers=2 + (thesis is not None))
         gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
-                                rfl)
+                                rfl, deployed_bounds)
         with prog.stage("closed-loop validation"):
             compiling.wait()
             plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
@@ -1081,7 +1161,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
     found += _saturation_warnings(validation["summary"])
     failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
     for name, v in verdicts.items():
-        if not v["pass"] and name != "lmi":
+        if not v["pass"] and name != "lmi" and v.get("failed"):
             f = v["failed"][0]
             found.append(f"controller '{name}' fails requirement '{f['requirement']}' in scenario "
                          f"'{f['scenario']}' on plant '{f['plant']}' ({f['value']:.4g} vs {f['limit']:.4g})"
@@ -1127,9 +1207,13 @@ def _units(values) -> dict:
     return {"input": values["units.input"], "output": values["units.output"], "time": "s"}
 
 
-def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, rfl):
+def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, rfl,
+                    deployed_bounds=None):
     proved = cert is not None and cert.proved  # the same rule as _lmi_status: one truth
-    lmi = {"status": status, "domain": domain, "stages": stages, "bounds": dict(res.bounds),
+    # bounds named for what they bound: the state feedback (normalized units) and the deployed loop
+    bounds = {"synthesis": {"hinf": res.bounds.get("hinf"), "h2": res.bounds.get("h2")},
+              "deployed": deployed_bounds or _deployed_bounds(None, [], values["controller.dt"])}
+    lmi = {"status": status, "domain": domain, "stages": stages, "bounds": bounds,
            "controller": section,
            "design": {"K": None if res.K is None else np.asarray(res.K).tolist(),
                       "L": None if obs.L is None else np.asarray(obs.L).tolist(),
@@ -1299,7 +1383,10 @@ def _point_summary(result: DesignResult, params: dict) -> dict:
     rob = (val.get("robustness") or {}).get("lmi") or []
     dm = [r["disk_margin"] for r in rob if isinstance(r.get("disk_margin"), (int, float))]
     worst["disk_margin"] = min(dm) if dm else None
-    return {"params": params, "status": lmi["status"], "bounds": dict(lmi["bounds"]),
+    b = lmi["bounds"]  # both named bounds; the sweep's figure and console show the deployed loop's
+    bounds = {"synthesis": dict(b["synthesis"]),
+              "deployed": {"hinf": b["deployed"]["hinf"], "h2": b["deployed"]["h2"]}}
+    return {"params": params, "status": lmi["status"], "bounds": bounds,
             "verdict": {k: v["pass"] for k, v in val["verdict"].items()}, "worst": worst,
             "failure": result.failure, "ok": result.ok}
 

@@ -139,7 +139,9 @@ class SynthesisResult(GainResult):
         The same gain in the canonical basis (``K T⁻¹``; equal to K for user vertices).
     X : ndarray (n, n) or None
         Common Lyapunov matrix (polytope basis).
-    bounds : dict ``{"hinf": γ or None, "h2": ν or None}`` guaranteed over the polytope for K.
+    bounds : dict ``{"hinf": γ or None, "h2": ν or None}`` guaranteed over the polytope for K
+        (the state feedback, in the polytope's normalized units; synthesis.json
+        ``bounds.synthesis``).
     optimum : dict ``{"hinf", "h2"}`` bounds of the first (optimal) stage before any gain stage.
     vertices : tuple of VertexReport
     objective : Objective
@@ -162,7 +164,8 @@ class SynthesisResult(GainResult):
         out.update({
             "K": _matrix(self.K),
             "K_canonical": _matrix(self.K_canonical),
-            "bounds": {"hinf": num(self.bounds.get("hinf")), "h2": num(self.bounds.get("h2"))},
+            # named for what they bound: the state feedback on the polytope, in its normalized units
+            "bounds": {"synthesis": {"hinf": num(self.bounds.get("hinf")), "h2": num(self.bounds.get("h2"))}},
             "optimum": {k: num(v) for k, v in self.optimum.items()},
             "objective": self.objective.to_spec(),
             "scaling": self.scaling,
@@ -194,10 +197,17 @@ class ObserverResult(GainResult):
         return np.zeros(0, dtype=complex) if self.certification is None else self.certification.random_poles
 
     def to_dict(self) -> dict:
-        inside = (self.certification.vertex_in_region if self.certification is not None
-                  else (False,) * len(self.poles))
+        """The synthesis.json ``observer`` entry: one vertex row per label. A gain that was not
+        found (infeasible, solver error) has no poles: its rows carry ``poles: []`` and
+        ``in_region: false`` rather than being left out."""
+        n = len(self.labels)
+        poles = tuple(self.poles) if len(self.poles) == n else (np.zeros(0, dtype=complex),) * n
+        inside = (tuple(self.certification.vertex_in_region) if self.certification is not None
+                  else ())
+        if len(inside) != n:
+            inside = (False,) * n
         verts = [VertexReport(lab, float("nan"), float("nan"), ps, ok).to_dict(self.dt)
-                 for lab, ps, ok in zip(self.labels, self.poles, inside, strict=True)]
+                 for lab, ps, ok in zip(self.labels, poles, inside, strict=True)]
         for v in verts:
             v.pop("hinf")
             v.pop("h2")
