@@ -80,7 +80,7 @@ _SHRINK = 1.5
 #: Largest number of shrink steps of an infeasible start (1.5**40 ≈ 1e7).
 _MAX_SHRINK = 40
 #: Trust region of one step, relative to max(|x|, scale) per gain (keeps each LP bounded).
-_TRUST = 1.0
+_TRUST = 10.0
 #: Feasibility slack of an evaluated constraint (the LP solution is accurate to ~1e-8).
 _FEAS_TOL = 1e-6
 
@@ -659,7 +659,8 @@ class PidDesign:
     gains : PidGains or None
         Best gains found (``None`` when no feasible start exists).
     status : str
-        ``"converged"``, ``"max_iter"`` (feasible, not converged), ``"infeasible"`` (no
+        ``"converged"``, ``"max_iter"`` (feasible, not converged), ``"stalled"`` (feasible; the
+        next iterate broke a constraint beyond solver tolerance), ``"infeasible"`` (no
         stabilizing gains meeting the constraints were found), ``"unstable"`` (the frequency
         constraints hold but a closed loop is unstable; the grid misses the instability) or
         ``"solver_error"``.
@@ -733,6 +734,18 @@ def _check_plants(plants, dt):
     return plants
 
 
+def _gain_scales(x):
+    """Magnitudes of ``(kp, ki, kd)`` for conditioning and the trust region, from ``x``.
+
+    ``kp`` sets the level; ``ki`` and ``kd`` are compared with it through ``Ti = kp/ki``
+    (units differ per gain), each at least its own magnitude.
+    """
+    ti = abs(x[0] / x[1]) if x[1] else 1.0
+    ti = ti if ti > 0 else 1.0
+    base = abs(x[0]) + abs(x[1]) * ti
+    return np.maximum(np.maximum([base, base / ti, base * ti], np.abs(x)), 1e-300)
+
+
 def _default_grid(plants, dt, n=400):
     """Log grid from well below the slowest plant dynamics to the Nyquist frequency, rad/s."""
     wn = math.pi / dt
@@ -799,29 +812,41 @@ def _violation(P, Phi, x, ms, mt, ks):
 def _iae_data(plants, dt, tf, x0, horizon):
     """Load-step (unit step at the plant input) error at ``x0`` and its gain sensitivities.
 
-    ``e = −P S d``; ``∂e/∂x_i = P S² C_i d`` (``C_i`` the i-th basis term of the controller).
-    Returns arrays (n_plants, N) and (n_plants, N, 3).
+    ``e = −P S d``; ``∂e/∂x_i = P S² C_i d`` (``C_i`` the i-th basis term of the controller),
+    by difference equations (``scipy.signal.lfilter``) of the closed-loop polynomials.
+
+    Returns
+    -------
+    e : ndarray, shape (n_plants, horizon)
+    jac : ndarray, shape (n_plants, horizon, 3)
     """
-    t = np.arange(horizon) * dt
+    from scipy.signal import lfilter
+
+    d1 = np.array([1.0, -1.0])
+    d2 = np.array([tf + dt, -tf])
+    dc = np.polymul(d1, d2)  # common controller denominator
+    terms = [dc, np.polyadd([0.0], dt * d2), np.polymul(d1, d1)]  # numerators of C_i
+    nc = sum(xi * t for xi, t in zip(x0, [_pad(t, 3) for t in terms], strict=True))
     d = np.ones(horizon)
-    g = PidGains(kp=float(x0[0]), ki=float(x0[1]), kd=float(x0[2]), tf=tf)
-    cz = control.ss(g.discrete(dt))
-    z = control.tf("z", dt)
-    terms = [control.tf([1.0], [1.0], dt), dt / (z - 1), (z - 1) / ((tf + dt) * z - tf)]
     es, js = [], []
     for p in plants:
-        ps = control.ss(p)
-        sp = control.feedback(ps, cz)  # P S from d to y
-        y = control.forced_response(sp, t, d).outputs
-        s = control.feedback(control.ss(control.tf([1.0], [1.0], dt)), ps * cz)
-        jac = []
-        for c_i in terms:
-            # dy/dx_i = -P S^2 C_i d  ->  de/dx_i = +P S^2 C_i d
-            yi = control.forced_response(s * control.ss(c_i), t, y).outputs
-            jac.append(yi)
-        es.append(-np.asarray(y).reshape(-1))
-        js.append(np.stack([np.asarray(j).reshape(-1) for j in jac], axis=1))
+        tfp = control.tf(p)
+        npl = np.atleast_1d(np.asarray(tfp.num[0][0], float))
+        dpl = np.atleast_1d(np.asarray(tfp.den[0][0], float))
+        cl = np.polyadd(np.polymul(dpl, dc), np.polymul(npl, nc))  # characteristic polynomial
+        n = len(cl)
+        ps_num = _pad(np.polymul(npl, dc), n)
+        y = lfilter(ps_num, cl, d)  # P S d
+        jac = [lfilter(_pad(np.polymul(dpl, t), n), cl, y) for t in terms]  # S C_i (P S d)
+        es.append(-y)
+        js.append(np.stack(jac, axis=1))
     return np.asarray(es), np.asarray(js)
+
+
+def _pad(poly, n):
+    """Left-pad a descending-power polynomial to length ``n`` (so lfilter reads it in z⁻¹)."""
+    poly = np.atleast_1d(np.asarray(poly, float))
+    return np.concatenate([np.zeros(n - len(poly)), poly])
 
 
 def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
@@ -915,7 +940,9 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
             start_rule = "SIMC"
         else:  # no plant fits the half rule: a slow integral start, slowed until feasible
             k0 = complex(plants[0](np.exp(1j * w[0] * dt)))
-            kp0 = 0.3 / abs(k0) * np.sign(k0.real or 1.0)
+            # sign of the static gain, or of the velocity gain of an integrating plant
+            sgn = np.sign(k0.real) if abs(k0.real) >= abs(k0.imag) else np.sign(-k0.imag)
+            kp0 = 0.3 / abs(k0) * (sgn or 1.0)
             start = PidGains(kp=kp0, ki=kp0 * w[0] * 10, kd=0.0, tf=0.0)
             start_rule = "slow PI"
     else:
@@ -967,39 +994,37 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
                         f"meets |S| <= {ms}, |T| <= {mt} and the noise bound on the grid", None)
             continue
         run_start = PidGains(kp=float(x[0]), ki=float(x[1]), kd=float(x[2]), tf=tfv)
-        # scales for the trust region (units differ per gain)
-        ti0 = abs(x[0] / x[1]) if x[1] else 1.0
-        scale = np.array([abs(x[0]) + abs(x[1]) * ti0, abs(x[1]), (abs(x[0]) + abs(x[1]) * ti0) * ti0])
-        scale = np.maximum(scale, 1e-12)
-
-        xv = cp.Variable(3)
+        # the program is in y = x / scale (scale from the current iterate, for conditioning);
+        # every parameter matrix carries diag(scale), which keeps the problem DPP
+        yv = cp.Variable(3)
         m_rows = len(plants) * len(w) * (2 if mt is not None else 1)
         A_par = cp.Parameter((m_rows, 3))
         b_par = cp.Parameter(m_rows)
         lo_par = cp.Parameter(3)
         hi_par = cp.Parameter(3)
-        cons = [A_par @ xv >= b_par, xv >= lo_par, xv <= hi_par,
-                sign * xv[0] >= 0, sign * xv[1] >= 0, sign * xv[2] >= 0]
+        cons = [A_par @ yv >= b_par, yv >= lo_par, yv <= hi_par,
+                sign * yv[0] >= 0, sign * yv[1] >= 0, sign * yv[2] >= 0]
         if structure == "pi":
-            cons.append(xv[2] == 0)
+            cons.append(yv[2] == 0)
         if noise_to_control is not None:
+            # |C(x)| <= t (one cone per frequency, C does not depend on the plant) and
+            # t <= limit * (tangent of |1 + L_p|) for every plant p
             Phk = Phi[ks_mask]
-            nk = len(plants) * int(ks_mask.sum())
-            Ak_par = cp.Parameter((nk, 3))
-            bk_par = cp.Parameter(nk)
-            Phr = np.tile(Phk.real, (len(plants), 1))
-            Phi_im = np.tile(Phk.imag, (len(plants), 1))
-            cons.append(cp.norm(cp.vstack([Phr @ xv, Phi_im @ xv]), 2, axis=0)
-                        <= noise_to_control * (bk_par + Ak_par @ xv))
+            nf = int(ks_mask.sum())
+            tk = cp.Variable(nf)
+            Ak_par = [cp.Parameter((nf, 3)) for _ in plants]
+            bk_par = [cp.Parameter(nf) for _ in plants]
+            Cr_par, Ci_par = cp.Parameter((nf, 3)), cp.Parameter((nf, 3))
+            cons.append(cp.norm(cp.vstack([Cr_par @ yv, Ci_par @ yv]), 2, axis=0) <= tk)
+            cons += [noise_to_control * (bk_par[i] + Ak_par[i] @ yv) >= tk for i in range(len(plants))]
         if objective == "ki":
-            prob = cp.Problem(cp.Maximize(sign * xv[1]), cons)
+            prob = cp.Problem(cp.Maximize(sign * yv[1]), cons)  # scale[1] > 0: same argmax
         else:
-            horizon = iae_horizon_s if iae_horizon_s is not None else 40.0 * max(ti0, dt)
+            horizon = iae_horizon_s if iae_horizon_s is not None else 40.0 * max(abs(x[0] / x[1]), dt)
             n_h = max(int(round(horizon / dt)), 10)
-            e_par = cp.Parameter((len(plants), n_h))
+            e_par = cp.Parameter((len(plants), n_h))  # e(x0) - J x0
             J_par = [cp.Parameter((n_h, 3)) for _ in plants]
-            x0_par = cp.Parameter(3)
-            iae_k = [dt * cp.norm1(e_par[i] + J_par[i] @ (xv - x0_par)) for i in range(len(plants))]
+            iae_k = [dt * cp.norm1(e_par[i] + J_par[i] @ yv) for i in range(len(plants))]
             prob = cp.Problem(cp.Minimize(cp.maximum(*iae_k) if len(iae_k) > 1 else iae_k[0]), cons)
 
         def true_obj(xx, tfv=tfv):
@@ -1012,45 +1037,52 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         history.append(PidIterate(0, tfv, float(x[0]), float(x[1]), float(x[2]), abs(val)))
         status, reason, trust = "max_iter", f"{max_iter} iterations without convergence", _TRUST
         for it in range(1, max_iter + 1):
-            pm = [p[ks_mask] for p in P]
-            A, b, kdat = _constraint_rows(P, Phi, x, ms, mt, None)
-            A_par.value, b_par.value = A, b
+            scale = _gain_scales(x)
+            A, b, _ = _constraint_rows(P, Phi, x, ms, mt, None)
+            A_par.value, b_par.value = A * scale, b
             if noise_to_control is not None:
-                _, _, (Ak, bk) = _constraint_rows(pm, Phi[ks_mask], x, ms, None, noise_to_control)
-                Ak_par.value, bk_par.value = Ak, bk
-            span = trust * np.maximum(np.abs(x), scale)
-            lo_par.value, hi_par.value = x - span, x + span
+                _, _, (Ak, bk) = _constraint_rows([p[ks_mask] for p in P], Phk, x, ms, None,
+                                                  noise_to_control)
+                for i in range(len(plants)):
+                    Ak_par[i].value = Ak[i * nf:(i + 1) * nf] * scale
+                    bk_par[i].value = bk[i * nf:(i + 1) * nf]
+                Cr_par.value, Ci_par.value = Phk.real * scale, Phk.imag * scale
+            lo_par.value, hi_par.value = x / scale - trust, x / scale + trust
             if objective == "iae_load":
                 e, J = _iae_data(plants, dt, tfv, x, n_h)
-                e_par.value = e
+                e_par.value = e - J @ x
                 for i in range(len(plants)):
-                    J_par[i].value = J[i]
-                x0_par.value = x
+                    J_par[i].value = J[i] * scale
             try:
                 prob.solve(solver=solver)
             except cp.SolverError as exc:
                 status, reason = "solver_error", f"{solver} failed at iteration {it}: {exc}"
                 break
             n_solves += 1
-            if prob.status not in cp.settings.SOLUTION_PRESENT or xv.value is None:
+            if prob.status not in cp.settings.SOLUTION_PRESENT or yv.value is None:
                 status, reason = "solver_error", f"{solver} returned {prob.status} at iteration {it}"
                 break
-            xn = np.asarray(xv.value, float)
+            xn = scale * np.asarray(yv.value, float)
             if structure == "pi":
                 xn[2] = 0.0
             if not feasible(xn):
                 # the tangent constraints imply the true ones up to solver accuracy; a point
                 # that fails (solver tolerance, or instability between grid points) ends the run
-                status, reason = "converged", (f"stopped at iteration {it}: the next iterate "
-                                               "violates a constraint beyond solver tolerance")
+                status, reason = "stalled", (f"stopped at iteration {it}: the next iterate "
+                                             "violates a constraint beyond solver tolerance")
                 break
             vn = true_obj(xn)
-            if objective == "iae_load" and vn < val:
-                trust /= 2.0
-                if trust < 1e-4:
+            if vn < val:
+                if objective == "iae_load":  # the linearized IAE misled: shrink the step
+                    trust /= 2.0
+                    if trust >= 1e-4:
+                        continue
                     status, reason = "converged", f"trust region collapsed at iteration {it}"
                     break
-                continue
+                # ki: the previous iterate was optimal for this program up to solver accuracy
+                status, reason = "converged", (f"no improvement beyond solver accuracy at "
+                                               f"iteration {it}")
+                break
             improve = vn - val
             x, val = xn, vn
             history.append(PidIterate(it, tfv, float(x[0]), float(x[1]), float(x[2]), abs(val)))
