@@ -926,11 +926,15 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         w = np.sort(np.asarray(w, dtype=float).reshape(-1))
         if w.size < 2 or not np.all(np.isfinite(w)) or w[0] <= 0 or w[-1] > math.pi / dt * (1 + 1e-12):
             raise ConfigError(f"w must hold >= 2 frequencies in (0, pi/dt = {math.pi / dt:.6g}] rad/s")
+    if isinstance(noise_from_rad_s, bool) or not isinstance(noise_from_rad_s, int | float | np.floating) \
+            or not (0 <= noise_from_rad_s <= w[-1]):
+        raise ConfigError(f"noise_from_rad_s must be in [0, {w[-1]:.6g}] rad/s (the grid), "
+                          f"got {noise_from_rad_s!r}")
     targets = {"ms": ms, "mt": mt, "noise_to_control": noise_to_control}
 
     if start is None:
         cands = []
-        for i, p in enumerate(plants):
+        for p in plants:
             try:
                 cands.append(simc(p, structure=structure))
             except IdentificationError:
@@ -971,7 +975,7 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         Phi = _basis(w, dt, tfv)
         x = np.array([start.kp, start.ki, 0.0 if structure == "pi" else start.kd])
 
-        def feasible(xx, Phi=Phi):
+        def feasible(xx, Phi=Phi, tfv=tfv):
             if _violation(P, Phi, xx, ms, mt, None) > _FEAS_TOL:
                 return False
             if noise_to_control is not None and _violation(
@@ -1017,6 +1021,7 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
             Cr_par, Ci_par = cp.Parameter((nf, 3)), cp.Parameter((nf, 3))
             cons.append(cp.norm(cp.vstack([Cr_par @ yv, Ci_par @ yv]), 2, axis=0) <= tk)
             cons += [noise_to_control * (bk_par[i] + Ak_par[i] @ yv) >= tk for i in range(len(plants))]
+        n_h = 0  # samples of the load-step simulation (iae_load)
         if objective == "ki":
             prob = cp.Problem(cp.Maximize(sign * yv[1]), cons)  # scale[1] > 0: same argmax
         else:
@@ -1027,7 +1032,7 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
             iae_k = [dt * cp.norm1(e_par[i] + J_par[i] @ yv) for i in range(len(plants))]
             prob = cp.Problem(cp.Minimize(cp.maximum(*iae_k) if len(iae_k) > 1 else iae_k[0]), cons)
 
-        def true_obj(xx, tfv=tfv):
+        def true_obj(xx, tfv=tfv, n_h=n_h):
             if objective == "ki":
                 return sign * float(xx[1])
             e, _ = _iae_data(plants, dt, tfv, xx, n_h)

@@ -284,9 +284,9 @@ def test_integrated_error_of_load_step_is_one_over_ki():
 
 def test_iae_load_objective_improves_iae_and_keeps_constraints():
     plant = BENCH["fotd_T1"]
-    d = tune_pid([plant], dt=DT, tf=2 * DT, objective="iae_load", iae_horizon_s=25.0)
+    d = tune_pid([plant], dt=DT, tf=2 * DT, objective="iae_load", iae_horizon_s=15.0)
     assert d.status == "converged", d.reason
-    n = int(25.0 / DT)
+    n = int(round(15.0 / DT))
 
     def iae(g):  # python-control simulation of a unit load step at the plant input
         c = control.tf(*_c_poly(g, DT), DT)
@@ -319,6 +319,8 @@ def test_impossible_target_is_infeasible():
     ({"max_iter": 0}, ConfigError, "max_iter"),
     ({"w": [1.0, 1e4]}, ConfigError, "w must"),
     ({"tf": -0.1}, ConfigError, "tf must"),
+    ({"noise_to_control": 1.0, "noise_from_rad_s": 1e5}, ConfigError, "noise_from_rad_s"),
+    ({"start": PidGains(1.0, 0.0, 0.0, 0.0)}, ConfigError, "start: ki"),
 ])
 def test_tune_pid_errors_name_their_parameter(kwargs, exc, match):
     args = {"plants": [FAMILY[0]], "dt": DT, **kwargs}
