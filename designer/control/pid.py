@@ -607,7 +607,7 @@ def loop_margins(plant, gains: PidGains, dt: float, w=None) -> PlantMargins:
     """
     _check_plants([plant], dt)
     w = _eval_grid(_default_grid([plant], dt)) if w is None else np.asarray(w, float)
-    p = plant(np.exp(1j * w * dt))
+    p = _response(plant, w, dt)
     cw = _basis(w, dt, gains.tf) @ np.array([gains.kp, gains.ki, gains.kd])
     return _margins(plant, p, cw, gains, dt)
 
@@ -615,16 +615,56 @@ def loop_margins(plant, gains: PidGains, dt: float, w=None) -> PlantMargins:
 def _margins(plant, p, cw, gains, dt):
     loop = p * cw
     s = 1.0 / (1.0 + loop)
-    rho = _closed_loop_radius(plant, gains, dt)
+    rho = _closed_loop_radius(_ss_matrices(plant), gains, dt)
     return PlantMargins(ms=float(np.max(np.abs(s))), mt=float(np.max(np.abs(loop * s))),
                         ks=float(np.max(np.abs(cw * s))), stable=bool(rho < 1.0),
                         spectral_radius=float(rho))
 
 
-def _closed_loop_radius(plant, gains, dt):
-    cl = control.feedback(control.ss(plant) * control.ss(gains.discrete(dt)), 1)
-    poles = cl.poles()
-    return float(np.max(np.abs(poles))) if poles.size else 0.0
+def _closed_loop_radius(mats, gains, dt):
+    """Largest closed-loop pole modulus of a plant with ``gains`` (``u = C(z)(r − y)``).
+
+    Eigenvalues of the closed-loop state matrix of the plant's realization and the
+    controller's :meth:`PidGains.discrete_2dof` (its ``y`` column), with the plant's
+    feedthrough solved out of the algebraic loop.
+    """
+    ap, bp, cp_, dp = mats  # from _ss_matrices(plant)
+    k = gains.discrete_2dof(dt)
+    ac, bc, cc, dc = k.A, k.B[:, 1:2], k.C, float(k.D[0, 1])
+    m = 1.0 - dc * dp
+    if abs(m) < 1e-12:
+        return math.inf  # 1 + C(∞) P(∞) = 0: the loop is not well posed
+    m = 1.0 / m
+    top = np.hstack([ap + m * dc * bp @ cp_, m * bp @ cc])
+    bot = np.hstack([bc @ cp_ * (1.0 + dp * m * dc), ac + m * dp * bc @ cc])
+    acl = np.vstack([top, bot])
+    return float(np.max(np.abs(np.linalg.eigvals(acl))))
+
+
+def _response(plant, w, dt):
+    """``P(e^{jω dt})`` of a SISO discrete plant, shape (len(w),), complex.
+
+    State-space plants by one batched linear solve ``C (zI − A)⁻¹ B + D`` (python-control
+    evaluates point by point); transfer functions by python-control.
+    """
+    z = np.exp(1j * np.asarray(w, float) * dt)
+    if isinstance(plant, control.TransferFunction):
+        return np.asarray(plant(z), complex).reshape(-1)
+    a, b, c, d = _ss_matrices(plant)
+    n = a.shape[0]
+    if n == 0:
+        return np.full(z.shape, d, complex)
+    m = z[:, None, None] * np.eye(n) - a
+    x = np.linalg.solve(m, np.broadcast_to(b, (z.size, n, 1)))
+    return (c @ x)[:, 0, 0] + d
+
+
+def _ss_matrices(plant):
+    """``(A, B, C, D)`` of a SISO plant, shapes (n, n), (n, 1), (1, n) and a float."""
+    ss = control.ss(plant)
+    n = ss.nstates
+    return (np.asarray(ss.A, float).reshape(n, n), np.asarray(ss.B, float).reshape(n, 1),
+            np.asarray(ss.C, float).reshape(1, n), float(np.asarray(ss.D).item()))
 
 
 # ------------------------------------------------------------------------------ tuner
@@ -967,7 +1007,8 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         if not tfs or any(not math.isfinite(v) or v < 0 for v in tfs):
             raise ConfigError(f"tf must be >= 0 s (a number or a sequence), got {tf!r}")
 
-    P = [p(np.exp(1j * w * dt)) for p in plants]
+    P = [_response(p, w, dt) for p in plants]
+    mats = [_ss_matrices(p) for p in plants]
     ks_mask = w >= noise_from_rad_s
     history, n_solves = [], 0
     best = None  # (objective value to maximize, gains, status, reason, start)
@@ -983,7 +1024,7 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
                     noise_to_control) > _FEAS_TOL:
                 return False
             g = PidGains(kp=float(xx[0]), ki=float(xx[1]), kd=float(xx[2]), tf=tfv)
-            return all(_closed_loop_radius(p, g, dt) < 1.0 for p in plants)
+            return all(_closed_loop_radius(m, g, dt) < 1.0 for m in mats)
 
         ok = False
         for _ in range(_MAX_SHRINK):
@@ -1104,7 +1145,7 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
     if gains is not None:
         we = _eval_grid(w)
         cw = _basis(we, dt, gains.tf) @ np.array([gains.kp, gains.ki, gains.kd])
-        margins = tuple(_margins(p, p(np.exp(1j * we * dt)), cw, gains, dt) for p in plants)
+        margins = tuple(_margins(p, _response(p, we, dt), cw, gains, dt) for p in plants)
         if not all(m.stable for m in margins):
             bad = [i for i, m in enumerate(margins) if not m.stable]
             status, reason = "unstable", f"closed loop unstable with plants {bad}"

@@ -19,6 +19,7 @@ from designer.control.pid import (
     PidGains,
     amigo,
     half_rule,
+    loop_margins,
     pid_initial_state,
     pid_step,
     simc,
@@ -52,10 +53,10 @@ def _integrating(Kv, L, dt=DT):
 def _peaks(plant, gains, dt=DT):
     """|S|, |T|, |KS| peaks and the closed-loop spectral radius, by python-control only."""
     c = control.tf(*_c_poly(gains, dt), dt)  # built from the formula, not from PidGains.discrete
-    loop = plant * c
+    loop = control.tf(plant) * c
     s = control.feedback(control.tf([1], [1], dt), loop)
     t = control.feedback(loop, 1)
-    ks = control.feedback(c, plant)
+    ks = control.feedback(c, control.tf(plant))
     z = np.exp(1j * W_DENSE * dt)
     rho = np.max(np.abs(control.ss(t).poles()))
     return (np.max(np.abs(s(z))), np.max(np.abs(t(z))), np.max(np.abs(ks(z))), rho)
@@ -205,6 +206,20 @@ def test_conditional_integration_leaves_saturation_at_once():
     assert out["none"] == 0.5  # I = 10 keeps it saturated
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_loop_margins_against_python_control(seed):
+    # random stable plants with feedthrough; peaks and poles of control.feedback loops
+    rng = np.random.default_rng(seed)
+    plant = control.drss(4, 1, 1)
+    plant.dt = DT
+    plant.D[:] = rng.uniform(-0.3, 0.3)
+    g = PidGains(*rng.uniform(0.05, 0.5, 3), tf=rng.uniform(0, 0.1))
+    m = loop_margins(plant, g, DT, w=W_DENSE)
+    ms, mt, ks, rho = _peaks(plant, g)
+    np.testing.assert_allclose([m.ms, m.mt, m.ks, m.spectral_radius], [ms, mt, ks, rho], rtol=1e-8)
+    assert m.stable == (rho < 1)
+
+
 # --------------------------------------------------------------------------- tuner
 BENCH = {"fotd_T1": _fotd(1.0, 1.0, 1.0), "fotd_T10": _fotd(1.0, 10.0, 1.0),
          "integrating": _integrating(1.0, 1.0)}
@@ -254,6 +269,8 @@ def test_several_plants_ms_mt_within_targets():
     assert max(p[0] for p in peaks) >= 1.4 * (1 - GRID_TOL)  # one plant sets the bound
     np.testing.assert_allclose([m.ms for m in d.margins], [p[0] for p in peaks], rtol=GRID_TOL)
     np.testing.assert_allclose([m.mt for m in d.margins], [p[1] for p in peaks], rtol=GRID_TOL)
+    np.testing.assert_allclose([m.spectral_radius for m in d.margins], [p[3] for p in peaks],
+                               rtol=1e-8)  # closed-loop poles: python-control feedback
     # the shared design is no better on any plant than a design for that plant alone
     alone = tune_pid([FAMILY[2]], dt=DT, ms=1.4, mt=1.3, tf=2 * DT)
     assert d.gains.ki <= alone.gains.ki * (1 + 1e-6)
