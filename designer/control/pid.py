@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import control
 import numpy as np
@@ -81,6 +81,10 @@ _SHRINK = 1.5
 _MAX_SHRINK = 40
 #: Trust region of one step, relative to max(|x|, scale) per gain (keeps each LP bounded).
 _TRUST = 10.0
+#: Default load-step simulation length of ``objective="iae_load"`` is 40 Ti, capped here.
+_IAE_DEFAULT_SAMPLES = 4000
+#: Longest load-step simulation accepted (the linearized IAE program has this many rows).
+_IAE_MAX_SAMPLES = 20000
 #: Feasibility slack of an evaluated constraint (the LP solution is accurate to ~1e-8).
 _FEAS_TOL = 1e-6
 
@@ -909,9 +913,9 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         Bound on ``|T|`` (``> 1``); ``None``: no bound.
     objective : {"ki", "iae_load"}
         Maximize the integral gain (the integrated error of a load step is ``1/ki``), or
-        minimize the worst IAE of a unit load step at the plant input over the plants (each
-        step linearizes the error trajectories; a step is accepted only when the true IAE
-        decreases, the trust region halves otherwise).
+        minimize the worst IAE of a unit load step at the plant input over the plants: the
+        ``ki`` design first, then from it steps that linearize the error trajectories (a step
+        is accepted only when the true IAE decreases, the trust region halves otherwise).
     noise_to_control : float, optional
         Bound on ``|K S|`` (actuator units per sensor unit) for frequencies ``>=
         noise_from_rad_s``.
@@ -933,7 +937,8 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
     max_iter : int
         Convex programs per run.
     iae_horizon_s : float, optional
-        Simulation horizon of ``"iae_load"``, s (default 40 integral times of the start).
+        Simulation horizon of ``"iae_load"``, s (default 40 integral times of the ``ki``
+        design, at most 4000 samples; at most 20000 samples).
     solver : str
         cvxpy solver name.
 
@@ -941,6 +946,28 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
     -------
     PidDesign
     """
+    args = dict(dt=dt, ms=ms, mt=mt, noise_to_control=noise_to_control,
+                noise_from_rad_s=noise_from_rad_s, w=w, structure=structure, max_iter=max_iter,
+                iae_horizon_s=iae_horizon_s, solver=solver)
+    if objective != "iae_load":
+        return _tune_pid(plants, objective=objective, start=start, tf=tf, **args)
+    # stage 1: maximal ki (robust from any start); stage 2: the IAE from its feasible result,
+    # whose integral time also sets the default simulation horizon
+    first = _tune_pid(plants, objective="ki", start=start, tf=tf, **args)
+    if first.gains is None or first.status in ("unstable", "solver_error"):
+        return replace(first, objective="iae_load", reason=f"ki stage: {first.reason}")
+    second = _tune_pid(plants, objective="iae_load", start=first.gains, tf=first.gains.tf, **args)
+    if second.gains is None:  # pragma: no cover - the ki result is feasible by construction
+        return replace(first, objective="iae_load", reason=f"iae stage: {second.reason}")
+    return replace(second, history=first.history + second.history, start=first.start,
+                   iterations=first.iterations + second.iterations,
+                   solve_time_s=first.solve_time_s + second.solve_time_s,
+                   reason=f"{second.reason} (from the ki design: {first.reason})")
+
+
+def _tune_pid(plants, *, dt, ms, mt, objective, noise_to_control, noise_from_rad_s, w, start,
+              tf, structure, max_iter, iae_horizon_s, solver) -> PidDesign:
+    """One convex-concave run per ``tf`` for one objective (:func:`tune_pid` has the contract)."""
     import cvxpy as cp
 
     t_start = time.perf_counter()
@@ -970,6 +997,11 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
             or not (0 <= noise_from_rad_s <= w[-1]):
         raise ConfigError(f"noise_from_rad_s must be in [0, {w[-1]:.6g}] rad/s (the grid), "
                           f"got {noise_from_rad_s!r}")
+    if iae_horizon_s is not None:
+        iae_horizon_s = _positive(iae_horizon_s, "iae_horizon_s")
+        if iae_horizon_s / dt > _IAE_MAX_SAMPLES:
+            raise ConfigError(f"iae_horizon_s must be at most {_IAE_MAX_SAMPLES} samples "
+                              f"({_IAE_MAX_SAMPLES * dt:.6g} s), got {iae_horizon_s} s")
     targets = {"ms": ms, "mt": mt, "noise_to_control": noise_to_control}
 
     if start is None:
@@ -1066,8 +1098,11 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         if objective == "ki":
             prob = cp.Problem(cp.Maximize(sign * yv[1]), cons)  # scale[1] > 0: same argmax
         else:
-            horizon = iae_horizon_s if iae_horizon_s is not None else 40.0 * max(abs(x[0] / x[1]), dt)
-            n_h = max(int(round(horizon / dt)), 10)
+            if iae_horizon_s is None:
+                n_h = min(int(round(40.0 * abs(x[0] / x[1]) / dt)), _IAE_DEFAULT_SAMPLES)
+            else:
+                n_h = int(round(iae_horizon_s / dt))
+            n_h = max(n_h, 10)
             e_par = cp.Parameter((len(plants), n_h))  # e(x0) - J x0
             J_par = [cp.Parameter((n_h, 3)) for _ in plants]
             iae_k = [dt * cp.norm1(e_par[i] + J_par[i] @ yv) for i in range(len(plants))]
@@ -1085,7 +1120,9 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
         for it in range(1, max_iter + 1):
             scale = _gain_scales(x)
             A, b, _ = _constraint_rows(P, Phi, x, ms, mt, None)
-            A_par.value, b_par.value = A * scale, b
+            A = A * scale
+            nrm = np.maximum(np.linalg.norm(A, axis=1), 1e-300)  # unit rows: same half-planes
+            A_par.value, b_par.value = A / nrm[:, None], b / nrm
             if noise_to_control is not None:
                 _, _, (Ak, bk) = _constraint_rows([p[ks_mask] for p in P], Phk, x, ms, None,
                                                   noise_to_control)
