@@ -59,6 +59,7 @@ __all__ = [
     "amigo",
     "pid_initial_state",
     "pid_step",
+    "default_tracking_time",
     "ANTI_WINDUP",
     "PlantMargins",
     "PidIterate",
@@ -754,6 +755,36 @@ class PidDesign:
         """Worst ``max |K S|`` over the plants."""
         return max(m.ks for m in self.margins) if self.margins else math.nan
 
+    def section(self, anti_windup: str = "conditional", tracking_time_s: float | None = None) -> dict:
+        """The ``gains.json`` ``pid`` section: ``{kp, ki, kd, tf, b, c, anti_windup, status, …}``.
+
+        Parameters
+        ----------
+        anti_windup : {"conditional", "back_calculation", "none"}
+            Method of :func:`pid_step`.
+        tracking_time_s : float, optional
+            Back-calculation tracking time, s (default :func:`default_tracking_time`).
+
+        Returns
+        -------
+        dict
+            Gains (:class:`PidGains` units), ``anti_windup``, ``tracking_time_s`` (back-
+            calculation only, else ``None``), ``status``, ``reason``, ``objective``,
+            ``targets`` and ``achieved.{ms, mt, ks}`` (worst over the plants).
+        """
+        if self.gains is None:
+            raise ConfigError(f"PidDesign.section: no gains to deploy (status {self.status!r})")
+        if anti_windup not in ANTI_WINDUP:
+            raise ConfigError(f"anti_windup must be one of {sorted(ANTI_WINDUP)}, got {anti_windup!r}")
+        tt = None
+        if anti_windup == "back_calculation":
+            tt = default_tracking_time(self.gains) if tracking_time_s is None \
+                else _positive(tracking_time_s, "tracking_time_s")
+        return {**self.gains.to_dict(), "anti_windup": anti_windup, "tracking_time_s": tt,
+                "status": self.status, "reason": self.reason, "objective": self.objective,
+                "targets": dict(self.targets),
+                "achieved": {"ms": self.ms, "mt": self.mt, "ks": self.ks}}
+
 
 def _siso(plant, name):
     if not isinstance(plant, control.LTI):
@@ -1015,7 +1046,7 @@ def _tune_pid(plants, *, dt, ms, mt, objective, noise_to_control, noise_from_rad
             start = min(cands, key=lambda g: abs(g.ki))
             start_rule = "SIMC"
         else:  # no plant fits the half rule: a slow integral start, slowed until feasible
-            k0 = complex(plants[0](np.exp(1j * w[0] * dt)))
+            k0 = complex(_response(plants[0], w[:1], dt)[0])
             # sign of the static gain, or of the velocity gain of an integrating plant
             sgn = np.sign(k0.real) if abs(k0.real) >= abs(k0.imag) else np.sign(-k0.imag)
             kp0 = 0.3 / abs(k0) * (sgn or 1.0)

@@ -288,6 +288,20 @@ def test_noise_to_control_bound_holds():
     assert d.gains.ki < free.gains.ki
 
 
+def test_design_section_for_gains_json():
+    d = tune_pid([FAMILY[0]], dt=DT, tf=2 * DT, max_iter=3)
+    sec = d.section()
+    assert {"kp", "ki", "kd", "tf", "b", "c", "anti_windup", "status"} <= set(sec)  # DESIGN.md
+    assert (sec["kp"], sec["ki"], sec["kd"]) == (d.gains.kp, d.gains.ki, d.gains.kd)
+    assert sec["achieved"]["ms"] == d.ms and sec["tracking_time_s"] is None
+    bc = d.section("back_calculation")
+    g = d.gains
+    assert bc["tracking_time_s"] == pytest.approx(math.sqrt((g.kp / g.ki) * (g.kd / g.kp)),
+                                                  rel=EXACT_TOL)  # sqrt(Ti Td)
+    with pytest.raises(ConfigError, match="anti_windup"):
+        d.section("clamp")
+
+
 def test_integrated_error_of_load_step_is_one_over_ki():
     # closed form IE = 1/ki (forward-Euler integral), python-control simulation as reference
     plant = BENCH["fotd_T1"]
