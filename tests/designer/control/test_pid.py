@@ -256,6 +256,32 @@ def test_tuned_pi_at_least_the_rule_ki_at_equal_robustness(name, rule):
     assert rho < 1 and ms <= ms0 * (1 + 2 * GRID_TOL)
 
 
+def test_tuned_pi_matches_brute_force_optimum():
+    # independent reference: max ki over a (kp, ki) search (kp grid, bisection on ki) with
+    # |S| <= 1.4 on a dense grid of python-control's response of the plant
+    plant, ms = BENCH["fotd_T1"], 1.4
+    w = np.geomspace(1e-2, math.pi / DT, 1500)
+    z = np.exp(1j * w * DT)
+    pz = control.tf(plant)(z)
+
+    def ok(kp, ki):
+        return np.max(np.abs(1.0 / (1.0 + pz * (kp + ki * DT / (z - 1))))) <= ms
+
+    best = 0.0
+    for kp in np.arange(0.0, 1.2, 0.02):
+        if not ok(kp, 1e-9):
+            continue
+        lo, hi = 0.0, 3.0
+        for _ in range(25):
+            lo, hi = ((lo + hi) / 2, hi) if ok(kp, (lo + hi) / 2) else (lo, (lo + hi) / 2)
+        best = max(best, lo)
+    d = tune_pid([plant], dt=DT, ms=ms, mt=None, structure="pi")
+    assert d.status == "converged", d.reason
+    # the search is a lower bound up to its kp step (ki_max(kp) is flat at the optimum)
+    assert d.gains.ki == pytest.approx(best, rel=0.01)
+    assert d.gains.ki >= best * (1 - 1e-3)
+
+
 FAMILY = [_fotd(1.0, 1.0, 1.0), _fotd(1.5, 2.0, 0.8), _fotd(0.7, 0.6, 1.2), _fotd(1.2, 3.0, 1.0)]
 
 
