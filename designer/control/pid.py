@@ -34,7 +34,13 @@ Tuning (:func:`tune_pid`)
     iterate, ``Re(conj(z0) z)/|z0| >= radius``, which implies it, so every iterate stays
     feasible and the objective improves monotonically (convex-concave procedure). Each step is a
     linear program (a second-order cone program with the noise-to-control bound) in
-    ``(kp, ki, kd)``, solved with cvxpy + Clarabel.
+    ``(kp, ki, kd)``, solved with cvxpy + Clarabel, inside a trust region (the programs stay
+    bounded). ``tf`` is held fixed in a run and stepped over a short ladder. The start (SIMC
+    on the half-rule model of each plant, the smallest ``ki``) is slowed until it meets the
+    constraints; every accepted iterate is checked on the grid and by the closed-loop
+    eigenvalues of every plant, since the grid alone cannot prove stability. Set-point weights
+    are not tuned (they do not change the loop); they are carried from the start.
+    ``objective="iae_load"`` refines the ``ki`` design by linearized load-step trajectories.
 
 The pure step function :func:`pid_step` uses ``math`` and plain float64 arrays only (no cvxpy,
 scipy or python-control), so the runtime can reuse (copy or ``numba.njit``) it.
