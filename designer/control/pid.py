@@ -80,6 +80,9 @@ ANTI_WINDUP = {"none": 0, "conditional": 1, "back_calculation": 2}
 DEFAULT_N_FILTER = 10.0
 #: Relative tolerance of a pole on the unit circle at z = 1 (an integrator of the plant).
 _INTEGRATOR_TOL = 1e-8
+#: Imaginary part (relative) below which a root is real: a triple root computed by
+#: numpy.roots splits by ~eps**(1/3) ≈ 6e-6.
+_REAL_TOL = 1e-4
 #: Relative change of the objective between iterations under which the CCP has converged.
 _CONVERGE_RTOL = 1e-5
 #: Factor by which a start that violates the constraints is slowed (kp, kd / a, ki / a**2).
@@ -400,7 +403,7 @@ def half_rule(plant, *, order: int = 1, delay: float = 0.0) -> FopdtModel:
     scale = max(1.0, float(np.max(np.abs(poles)))) if poles.size else 1.0
     discrete = bool(dt)
     for p in poles:
-        if abs(p.imag) > 1e-9 * scale:
+        if abs(p.imag) > _REAL_TOL * scale:
             raise IdentificationError(f"half_rule: plant has complex poles ({p:.4g}); give the "
                                       "FOPDT parameters instead")
         p = p.real
@@ -424,7 +427,7 @@ def half_rule(plant, *, order: int = 1, delay: float = 0.0) -> FopdtModel:
     if n_int > 1:
         raise IdentificationError(f"half_rule: plant has {n_int} integrators; at most 1 is supported")
     for zr in zeros:
-        if abs(zr.imag) > 1e-9 * max(1.0, abs(zr)):
+        if abs(zr.imag) > _REAL_TOL * max(1.0, abs(zr)):
             raise IdentificationError(f"half_rule: plant has complex zeros ({zr:.4g})")
         zr = zr.real
         if discrete:

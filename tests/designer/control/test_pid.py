@@ -121,6 +121,16 @@ def test_half_rule_discrete_recovers_sampled_fotd():
     assert mi.integrating and (mi.k, mi.theta) == pytest.approx((0.7, 1.0 + DT / 2), rel=1e-9)
 
 
+def test_half_rule_discrete_triple_lag_and_rhp_zero():
+    # ZOH of 1/(s+1)^3: tau = 1 + 1/2, theta = 1/2 + 1 + dt/2 (the sampling zeros ignored)
+    m = half_rule(BATCH["lag3"])
+    # rel 2e-4: numpy.roots splits the triple pole by ~6e-6, which moves tau by ~1e-4
+    assert (m.k, m.tau, m.theta) == pytest.approx((1.0, 1.5, 1.5 + DT / 2), rel=2e-4)
+    # (1 - 0.5 s): the sampled zero outside the unit circle adds about 0.5 s to the delay
+    m2 = half_rule(BATCH["nmp"])
+    assert m2.theta == pytest.approx(2.0 + DT / 2, rel=0.02)  # the sampled zero moves slightly
+
+
 def test_half_rule_refuses_oscillating_plant():
     with pytest.raises(IdentificationError, match="complex poles"):
         half_rule(control.tf([1], [1, 0.2, 1]))
@@ -223,11 +233,15 @@ def test_loop_margins_against_python_control(seed):
 # --------------------------------------------------------------------------- tuner
 BENCH = {"fotd_T1": _fotd(1.0, 1.0, 1.0), "fotd_T10": _fotd(1.0, 10.0, 1.0),
          "integrating": _integrating(1.0, 1.0)}
+#: more of the test batch: multiple lag 1/(s+1)^3 and non-minimum phase (1-0.5s)/(s+1)^3
+BATCH = {**BENCH,
+         "lag3": control.c2d(control.tf([1], np.poly([-1, -1, -1])), DT),
+         "nmp": control.c2d(control.tf([-0.5, 1], np.poly([-1, -1, -1])), DT)}
 
 
-@pytest.mark.parametrize("name", ["fotd_T1", "integrating"])
+@pytest.mark.parametrize("name", ["fotd_T1", "integrating", "lag3", "nmp"])
 def test_tuned_pid_meets_ms_target_single_plant(name):
-    plant = BENCH[name]
+    plant = BATCH[name]
     d = tune_pid([plant], dt=DT, ms=1.4, mt=1.4, tf=2 * DT)
     assert d.status == "converged", d.reason
     ms, mt, _, rho = _peaks(plant, d.gains)
