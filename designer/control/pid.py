@@ -91,6 +91,10 @@ _SHRINK = 1.5
 _MAX_SHRINK = 40
 #: Trust region of one step, relative to max(|x|, scale) per gain (keeps each LP bounded).
 _TRUST = 10.0
+#: Initial trust region of the IAE steps (the linearized trajectories hold only nearby), and the
+#: size under which the IAE refinement stops (10 halvings).
+_IAE_TRUST = 1.0
+_IAE_TRUST_MIN = 1e-3
 #: Default load-step simulation length of ``objective="iae_load"`` is 40 Ti, capped here.
 _IAE_DEFAULT_SAMPLES = 4000
 #: Longest load-step simulation accepted (the linearized IAE program has this many rows).
@@ -1156,7 +1160,8 @@ def _tune_pid(plants, *, dt, ms, mt, objective, noise_to_control, noise_from_rad
 
         val = true_obj(x)
         history.append(PidIterate(0, tfv, float(x[0]), float(x[1]), float(x[2]), abs(val)))
-        status, reason, trust = "max_iter", f"{max_iter} iterations without convergence", _TRUST
+        status, reason = "max_iter", f"{max_iter} iterations without convergence"
+        trust = _TRUST if objective == "ki" else _IAE_TRUST
         for it in range(1, max_iter + 1):
             scale = _gain_scales(x)
             A, b, _ = _constraint_rows(P, Phi, x, ms, mt, None)
@@ -1198,7 +1203,7 @@ def _tune_pid(plants, *, dt, ms, mt, objective, noise_to_control, noise_from_rad
             if vn < val:
                 if objective == "iae_load":  # the linearized IAE misled: shrink the step
                     trust /= 2.0
-                    if trust >= 1e-4:
+                    if trust >= _IAE_TRUST_MIN:
                         continue
                     status, reason = "converged", f"trust region collapsed at iteration {it}"
                     break
