@@ -975,7 +975,7 @@ def tune_pid(plants, *, dt: float, ms: float = 1.4, mt: float | None = 1.4,
     tf : float or sequence of float, optional
         Derivative filter time constant(s), s, held fixed in a run; with several values one run
         per value and the best is kept (default: the start's ``tf`` when it has derivative
-        action, else ``2 dt`` and ``8 dt``).
+        action, else ``2 dt`` and ``8 dt``; unused by a PI).
     structure : {"pid", "pi"}
         ``"pi"`` holds ``kd = 0``.
     max_iter : int
