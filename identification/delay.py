@@ -7,21 +7,84 @@ loss rises, so the delay is the ``nk`` of the smallest loss. With the runtime's 
 before u[k] acts) a plant without dead time has ``nk = 1``, a dead time of d samples ``nk = d + 1``,
 a logger that samples after actuating ``nk = 0``. The estimate only bounds the order search
 (``nk_max = max(3, nk + 2)``); the search picks ``nk`` itself.
+
+That point estimate is not a confidence statement, and noise biases it upward: under white
+sensor noise the shifted ARX fits prefer later lags (a 200 Hz third-order conveyor with 1 %
+sensor noise gives nk = 5–6 for a plant without dead time). :func:`delay_interval` gives the
+interval the data support instead, from the same scan:
+
+* **upper end** ``nk_high``: the first ``nk`` whose fit the loss scan does not reject
+  (``N ln(V(nk) / V_min) ≤`` :data:`LOSS_CHI2`) and whose leading coefficient ``b1`` (the
+  response at lag ``nk``) is significant, ``|b1| ≥`` :data:`SIGNIFICANCE_Z` standard errors: the
+  data show a response at that lag, so the dead time is not longer (a significant coefficient in
+  a rejected fit is the misfit of a low-order model and is not counted);
+* **lower end** ``nk_low``: the smallest delay the data do not contradict. Noise can hide a
+  small early response but never prove it absent, so every delay up to ``nk_high`` is
+  consistent; the smallest physical one is ``nk = 1`` (y[k] read before u[k] acts), and
+  ``nk = 0`` only when the data show a direct feedthrough: a significant ``b1`` at ``nk = 0``
+  that is also the (near-)best of the loss scan (``N ln(V0 / Vmin) ≤`` :data:`LOSS_CHI2`; a
+  significant lag-0 coefficient in a fit much worse than the best is the misfit of a low-order
+  model, not a feedthrough).
+
+The delay to use is the lower end, ``nk = nk_low``: noise can only widen the interval upward,
+never add dead time to the model.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["estimate_delay", "delay_grid_bound", "SCAN_ORDERS"]
+__all__ = ["estimate_delay", "delay_grid_bound", "delay_interval", "delay_grid", "DelayEstimate",
+           "SCAN_ORDERS", "SIGNIFICANCE_Z", "LOSS_CHI2"]
 
 #: (na, nb) of the scanned ARX models.
 SCAN_ORDERS = (4, 4)
+#: Standard errors at which a leading coefficient counts as a response: the two-sided 0.1 %
+#: normal quantile (about 3 % family-wise over the 30 scanned lags).
+SIGNIFICANCE_Z = 3.29
+#: Largest ``N ln(V(0) / V_min)`` for which nk = 0 fits as well as the best delay: the 99 %
+#: quantile of chi-square with one degree of freedom.
+LOSS_CHI2 = 6.63
 
 
-def estimate_delay(u, y, *, dt: float = 1.0, max_lag: int = 30) -> int | None:
-    """The ``nk`` of the smallest loss of ARX ``(4, 4, nk)``, ``nk = 0 … max_lag`` (None when no
-    fit is possible: a record too short or an input that excites nothing)."""
+@dataclass(frozen=True)
+class DelayEstimate:
+    """Input delay of one recording with the interval the data support (module docstring).
+
+    Attributes
+    ----------
+    nk : int
+        The delay to use, samples: the lower end ``nk_low``.
+    nk_low, nk_high : int
+        Interval of delays consistent with the data, samples (``nk_low ≤ nk_high``).
+    method : str
+        ``"leading-coefficient scan"``, or ``"loss scan"`` when no lag shows a significant
+        response (``nk_high`` is then the loss scan's minimum, at least ``nk_low``).
+    rule : str
+        The rule, with the numbers of this recording.
+    loss_argmin : int or None
+        The loss scan's ``nk`` (:func:`estimate_delay`).
+    t_values : tuple of float
+        ``b1 / std(b1)`` of ARX ``(4, 4, nk)`` for ``nk = 0 … max_lag`` (nan where no fit).
+    """
+
+    nk: int
+    nk_low: int
+    nk_high: int
+    method: str
+    rule: str
+    loss_argmin: int | None = None
+    t_values: tuple = ()
+
+    def to_dict(self) -> dict:
+        return {"nk": self.nk, "nk_low": self.nk_low, "nk_high": self.nk_high, "method": self.method,
+                "rule": self.rule, "loss_argmin": self.loss_argmin}
+
+
+def _scan(u, y, dt, max_lag):
+    """Per-sample losses and leading t-values of ARX ``(4, 4, nk)``, ``nk = 0 … L``, and N."""
     from .arx import fit_arx
     from .errors import DesignerError
 
@@ -29,17 +92,93 @@ def estimate_delay(u, y, *, dt: float = 1.0, max_lag: int = 30) -> int | None:
     y = np.asarray(y, dtype=float)
     na, nb = SCAN_ORDERS
     L = int(min(max_lag, max(0, u.size // 20 - na - nb)))
-    losses = []
+    losses, tvals, n_eq = [], [], []
     for nk in range(L + 1):
         try:
             m = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=True)
         except DesignerError:
             losses.append(np.inf)
+            tvals.append(np.nan)
+            n_eq.append(0)
             continue
         losses.append(m.loss / max(m.n_samples, 1))
-    if not losses or not np.isfinite(np.min(losses)):
+        sd = float(m.b_std[0])
+        tvals.append(float(m.b[0]) / sd if sd > 0 else (np.inf if m.b[0] else 0.0))
+        n_eq.append(m.n_samples)
+    return np.array(losses), np.array(tvals), np.array(n_eq)
+
+
+def estimate_delay(u, y, *, dt: float = 1.0, max_lag: int = 30) -> int | None:
+    """The ``nk`` of the smallest loss of ARX ``(4, 4, nk)``, ``nk = 0 … max_lag`` (None when no
+    fit is possible: a record too short or an input that excites nothing)."""
+    losses, _, _ = _scan(u, y, dt, max_lag)
+    return _argmin(losses)
+
+
+def _argmin(losses):
+    if not losses.size or not np.isfinite(np.min(losses)):
         return None
     return int(np.argmin(losses))
+
+
+def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30) -> DelayEstimate | None:
+    """The delay interval the data support and the delay to use (module docstring).
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Input and output samples (absolute units; a constant is fitted).
+    dt : float
+        Sample time, s (stored on the scanned models only).
+    max_lag : int
+        Largest delay scanned, samples (fewer on short records: ``N/20 − 8``).
+
+    Returns
+    -------
+    DelayEstimate or None
+        None when no fit is possible (a record too short or an input that excites nothing).
+    """
+    losses, t, n_eq = _scan(u, y, dt, max_lag)
+    best = _argmin(losses)
+    if best is None:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lr = np.where(np.isfinite(losses), n_eq * np.log(losses / losses[best]), np.inf)
+    sig = np.flatnonzero((np.abs(np.nan_to_num(t)) >= SIGNIFICANCE_Z) & (lr <= LOSS_CHI2))
+    feedthrough = bool(sig.size and sig[0] == 0)
+    low = 0 if feedthrough else min(1, losses.size - 1)
+    later = sig[sig >= low]
+    if later.size:
+        high, method = int(later[0]), "leading-coefficient scan"
+    else:
+        high, method = max(best, low), "loss scan"
+    shown = ", ".join(f"{v:.1f}" for v in t[: high + 2])
+    rule = (f"delays {low}..{high} consistent with the data: upper end the first nk whose leading "
+            f"coefficient of ARX (4, 4, nk) is significant (|t| >= {SIGNIFICANCE_Z}; t = {shown} for "
+            f"nk = 0, 1, ...) in a fit the loss scan does not reject (N ln(V/Vmin) <= {LOSS_CHI2})"
+            f"{'' if later.size else ' (none: the loss scan minimum)'}; lower end "
+            + ("0: a significant direct feedthrough that fits as well as the best delay"
+               if feedthrough else "1: no direct feedthrough shown (y[k] read before u[k] acts)")
+            + f"; used: nk = {low} (the smallest consistent; the loss scan minimum is {best})")
+    return DelayEstimate(nk=low, nk_low=low, nk_high=high, method=method, rule=rule,
+                         loss_argmin=best, t_values=tuple(float(v) for v in t))
+
+
+def delay_grid(recordings, *, limit: int = 30) -> tuple[int, int, str, list]:
+    """``(nk_min, nk_max, rule, estimates)`` for the order search: ``nk_min`` the smallest lower end
+    of the recordings' delay intervals (:func:`delay_interval`), ``nk_max`` as
+    :func:`delay_grid_bound` (at least ``nk_min + 2``); ``estimates`` one
+    :class:`DelayEstimate` (or None) per recording."""
+    est = [delay_interval(r.u, r.y, dt=r.dt, max_lag=limit) for r in recordings]
+    known = [e for e in est if e is not None]
+    nk_min = min((e.nk_low for e in known), default=0)
+    best = [e.loss_argmin for e in known]
+    nk_max = int(min(limit, max(3, nk_min + 2, (max(best) + 2) if best else 3)))
+    shown = ", ".join(f"{r.name}: " + ("-" if e is None else f"{e.nk_low}..{e.nk_high} (loss scan {e.loss_argmin})")
+                      for r, e in zip(recordings, est, strict=True))
+    rule = (f"nk {nk_min}..{nk_max}: from the smallest lower end of the delay intervals the data support "
+            f"to max(3, largest loss-scan delay + 2); per recording {shown}")
+    return nk_min, nk_max, rule, est
 
 
 def delay_grid_bound(recordings, *, limit: int = 30) -> tuple[int, str]:

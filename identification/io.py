@@ -64,11 +64,13 @@ def identify_recordings(
     ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset
     grid = {k: options[k] for k in ("na_max", "nb_max", "nk_max") if options.get(k) is not None}
-    if not all(fixed) and "nk_max" not in grid:  # derived: two beyond the delay the data show
-        from .delay import delay_grid_bound
+    if not all(fixed) and "nk_max" not in grid:  # derived: from the delays the data support
+        from .delay import delay_grid
 
-        grid["nk_max"], rule = delay_grid_bound(recs)
-        notes_nk = f"identification.nk_max = {grid['nk_max']}: {rule}"
+        nk_min, grid["nk_max"], rule, _ = delay_grid(recs)
+        if nk_min <= grid["nk_max"]:
+            grid["nk_min"] = nk_min
+        notes_nk = f"identification.nk_min = {grid.get('nk_min', 0)}, nk_max = {grid['nk_max']}: {rule}"
     else:
         notes_nk = None
     # bounded work: every recording is checked against the grid / orders before any fit
@@ -77,7 +79,8 @@ def identify_recordings(
             check_orders(r.n_samples, na=na, nb=nb, nk=nk, offset=offset, label=r.label)
         else:
             check_grid(r.n_samples, na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10),
-                       nk_max=grid.get("nk_max", 3), offset=offset, label=r.label)
+                       nk_max=grid.get("nk_max", 3), nk_min=grid.get("nk_min", 0), offset=offset,
+                       label=r.label)
     if all(fixed):
         return [identify(r, na=na, nb=nb, nk=nk, validation=v, name=n, **options)
                 for r, v, n in zip(recs, vals, labels, strict=True)]
