@@ -9,7 +9,7 @@ from .errors import ConfigError, DesignerError
 from .identify import IdentifiedModel, _t, identify
 from .operating_point import estimate_operating_point
 from .order import check_grid, check_orders, select_common_order
-from .recording import load_recording
+from .recording import check_recordings, load_recording
 
 __all__ = ["identify_recordings", "models_document", "TOOL_NAME"]
 
@@ -27,7 +27,9 @@ def identify_recordings(
 ) -> list[IdentifiedModel]:
     """Read every recording (and its validation recording), then identify each.
 
-    All files are read and checked, and the order grid (or the fixed orders) checked against
+    All files are read and checked (each one, then across them:
+    :func:`~identification.recording.check_recordings` resamples to one sample time or refuses,
+    and refuses swapped input/output columns), and the order grid (or the fixed orders) checked against
     every recording's length and the work budget, before any fit, so a bad input fails fast and
     nothing is half-done. ``columns`` holds ``time_col``, ``input_col``, ``output_col``, ``dt``
     for :func:`~identification.recording.load_recording`; ``options`` the keyword options of
@@ -60,6 +62,7 @@ def identify_recordings(
     if dupes:
         raise ConfigError(f"recordings must have distinct names, got {', '.join(map(repr, dupes))} twice")
     vals = [load_recording(p, **columns) for p in validation] if validation else [None] * len(recs)
+    recs, vals = check_recordings(recs, vals)  # one sample time, columns the right way round
     method = options.get("operating_point") or "offset"
     ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset

@@ -29,7 +29,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +37,8 @@ import numpy as np
 from .errors import RecordingError
 from .files import check_regular_file
 
-__all__ = ["Recording", "load_recording", "recording_from_arrays", "JITTER_TOL",
+__all__ = ["Recording", "load_recording", "recording_from_arrays", "check_recordings",
+           "check_causality", "common_sample_time", "CausalityCheck", "JITTER_TOL",
            "MAX_RECORDING_BYTES", "MAX_ABS_VALUE", "MIN_SPREAD", "MIN_SAMPLES"]
 
 #: Largest allowed deviation of a sample interval from dt, as a fraction of dt.
@@ -621,3 +622,218 @@ def recording_from_arrays(u, y, *, dt: float, name: str = "arrays", t0: float = 
         raise RecordingError(f"{label}: sample time must be a finite number > 0 s, got {dt!r}")
     return Recording(name=name, u=u, y=y, dt=float(dt), t0=t0)
 
+
+
+# ---------------------------------------------------------------------------------------
+# checks across the recordings of one design, before any heavy stage
+# ---------------------------------------------------------------------------------------
+#: Largest numerator or denominator of the rational ratio of two sample times accepted for
+#: resampling (``resample_poly`` with up/down factors up to this).
+MAX_RESAMPLE_FACTOR = 20
+#: Relative tolerance of a sample-time ratio against its rational approximation.
+RATE_RATIO_TOL = 1e-3
+#: Lags (samples) of the causality test: past and future input lags 0 … CAUSALITY_LAGS.
+CAUSALITY_LAGS = 30
+#: Output lags of the causality test's regression (they absorb the plant's dynamics).
+CAUSALITY_AR = 10
+#: Samples (the middle of a long record) used by the causality test: its cost is bounded.
+CAUSALITY_WINDOW = 20000
+#: 99.9 % quantile of chi-square with CAUSALITY_LAGS degrees of freedom: above it the future
+#: inputs explain the output (noise alone stays below it 999 times in 1000).
+CAUSALITY_CHI2 = 59.7
+#: "Overwhelming": the non-causal statistic at least this many times its 99.9 % quantile ...
+SWAP_OVERWHELMING = 10.0
+#: ... and at least this many times the causal one. Closed-loop recordings (the input reacts to
+#: the output) have a large non-causal statistic too, but a far larger causal one (measured on
+#: ``data/families/unstable/*_validation.csv``: ratio 0.1; swapped open-loop recordings: 2.7–24).
+SWAP_RATIO = 2.0
+
+
+@dataclass(frozen=True)
+class CausalityCheck:
+    """Non-causal (output leading input) against causal dependence of one recording.
+
+    The regression ``y(k) = Σ_{i=1}^{na} a_i y(k−i) + Σ_{τ=0}^{L} b_τ u(k−τ) + Σ_{τ=1}^{L}
+    f_τ u(k+τ) + c`` on the standardized signals; ``noncausal = N ln(V_no_future / V_full)`` (how
+    much the future inputs add), ``causal = N ln(V_no_past / V_full)`` (how much the past inputs
+    add). In open loop with the columns right, the future inputs add nothing: ``noncausal`` is
+    chi-square with L degrees of freedom. Swapped columns make the "input" respond to the "output"
+    and ``noncausal`` large, ``causal`` small.
+    """
+
+    noncausal: float
+    causal: float
+    n_samples: int
+    verdict: str  # "ok", "suspect", "swapped"
+
+    @property
+    def ratio(self) -> float:
+        return self.noncausal / max(self.causal, 1e-300)
+
+
+def check_causality(rec: Recording, *, max_lag: int = CAUSALITY_LAGS) -> CausalityCheck:
+    """Test whether the recorded output leads the input (module section; :class:`CausalityCheck`).
+
+    Raises
+    ------
+    RecordingError
+        When the evidence of swapped columns is overwhelming: the non-causal statistic above
+        :data:`SWAP_OVERWHELMING` times :data:`CAUSALITY_CHI2` and above :data:`SWAP_RATIO` times
+        the causal one. A weaker sign (non-causal significant and above the causal) is returned
+        as ``verdict = "suspect"`` for the caller to warn (feedback also makes the output lead).
+    """
+    from ._blas import single_threaded
+
+    u, y = rec.u, rec.y
+    L, na = int(max_lag), CAUSALITY_AR
+    if u.size > CAUSALITY_WINDOW:
+        s = (u.size - CAUSALITY_WINDOW) // 2
+        u, y = u[s:s + CAUSALITY_WINDOW], y[s:s + CAUSALITY_WINDOW]
+    k0, k1 = max(na, L), u.size - L
+    n = k1 - k0
+    su, sy = float(np.std(u)), float(np.std(y))
+    if n < 10 * (na + 2 * L + 2) or su == 0.0 or sy == 0.0:
+        return CausalityCheck(0.0, 0.0, max(n, 0), "ok")  # too short to tell, or nothing varies
+    u = (u - u.mean()) / su
+    y = (y - y.mean()) / sy
+    ar = [y[k0 - i:k1 - i] for i in range(1, na + 1)]
+    past = [u[k0 - t:k1 - t] for t in range(L + 1)]
+    fut = [u[k0 + t:k1 + t] for t in range(1, L + 1)]
+    one = [np.ones(n)]
+    with single_threaded():
+        X1 = np.column_stack(one + ar + past + fut + [y[k0:k1]])
+        R1 = np.linalg.qr(X1, mode="r")
+        v_full = float(R1[-1, -1] ** 2)
+        v_no_fut = float(np.sum(R1[1 + na + L + 1:, -1] ** 2))
+        # X P = Q (R P): the factor of the reordered columns is that of R1 reordered (72 x 72)
+        c0, cp = 1 + na, 1 + na + L + 1
+        perm = list(range(c0)) + list(range(cp, cp + L)) + list(range(c0, cp)) + [X1.shape[1] - 1]
+        R2 = np.linalg.qr(R1[:, perm], mode="r")
+        v_no_past = float(np.sum(R2[1 + na + L:, -1] ** 2))
+    tiny = np.finfo(float).tiny
+    noncausal = float(n * np.log(max(v_no_fut, tiny) / max(v_full, tiny)))
+    causal = float(n * np.log(max(v_no_past, tiny) / max(v_full, tiny)))
+    if noncausal > SWAP_OVERWHELMING * CAUSALITY_CHI2 and noncausal > SWAP_RATIO * causal:
+        verdict = "swapped"
+    elif noncausal > CAUSALITY_CHI2 and noncausal > causal:
+        verdict = "suspect"
+    else:
+        verdict = "ok"
+    return CausalityCheck(noncausal, causal, n, verdict)
+
+
+def _rational(ratio: float):
+    """``(p, q)`` with ``p / q ≈ ratio`` within :data:`RATE_RATIO_TOL`, both at most
+    :data:`MAX_RESAMPLE_FACTOR`, or None."""
+    from fractions import Fraction
+
+    f = Fraction(ratio).limit_denominator(MAX_RESAMPLE_FACTOR)
+    if f.numerator > MAX_RESAMPLE_FACTOR or abs(float(f) - ratio) > RATE_RATIO_TOL * ratio:
+        return None
+    return f.numerator, f.denominator
+
+
+def common_sample_time(recordings):
+    """The recordings at one sample time: the slowest one (list of the same length; None kept).
+
+    One design uses one ARX delay ``nk`` (samples) and one controller period for every
+    recording: at different sample times the same ``nk`` would mean a different physical dead
+    time on each, and the models would not share a basis. A faster recording is therefore
+    resampled to the slowest rate by ``scipy.signal.resample_poly`` (polyphase, with its
+    Kaiser-window anti-alias FIR; input and output through the same filter, so the input-output
+    relation is kept) when the ratio of the sample times is a ratio of integers up to
+    :data:`MAX_RESAMPLE_FACTOR`, with a :class:`~identification.errors.DesignerWarning` naming the
+    files and rates; otherwise the recordings are refused with one line naming both files and
+    their dt.
+
+    Parameters
+    ----------
+    recordings : sequence of Recording or None
+
+    Returns
+    -------
+    list of Recording or None
+        The resampled recordings carry ``columns["resampled_from_dt"]`` (s) and
+        ``columns["resample"]`` (``"up/down"``).
+
+    Raises
+    ------
+    RecordingError
+        Sample times without a clean common rate.
+    """
+    import warnings
+
+    from .errors import DesignerWarning
+
+    recs = list(recordings)
+    known = [r for r in recs if r is not None]
+    if not known:
+        return recs
+    slow = max(known, key=lambda r: r.dt)
+    if all(abs(r.dt - slow.dt) <= JITTER_TOL * slow.dt for r in known):
+        return recs
+    from scipy.signal import resample_poly
+
+    out, changed = [], []
+    for r in recs:
+        if r is None or abs(r.dt - slow.dt) <= JITTER_TOL * slow.dt:
+            out.append(r)
+            continue
+        pq = _rational(slow.dt / r.dt)
+        if pq is None:
+            raise RecordingError(
+                f"{r.label} has dt = {r.dt:.6g} s and {slow.label} dt = {slow.dt:.6g} s: no common rate "
+                f"(ratio {slow.dt / r.dt:.6g} is not a ratio of integers up to {MAX_RESAMPLE_FACTOR}); "
+                "record at one sample time or resample the files")
+        down, up = pq
+        u = resample_poly(r.u, up, down, padtype="line")
+        y = resample_poly(r.y, up, down, padtype="line")
+        if u.size < MIN_SAMPLES:
+            raise RecordingError(f"{r.label}: only {u.size} samples at the common dt = {slow.dt:.6g} s, "
+                                 f"at least {MIN_SAMPLES} needed")
+        cols = dict(r.columns, resampled_from_dt=r.dt, resample=f"{up}/{down}")
+        out.append(replace(r, u=u, y=y, dt=float(r.dt * down / up), columns=cols))
+        changed.append(f"{Path(r.path).name if r.path else r.name} ({r.dt:.6g} s)")
+    warnings.warn(
+        f"recordings at different sample times: {', '.join(changed)} resampled to the slowest, "
+        f"dt = {slow.dt:.6g} s of {slow.label} (scipy.signal.resample_poly with its anti-alias "
+        "filter), so that one delay nk means one physical dead time", DesignerWarning, stacklevel=2)
+    return out
+
+
+def check_recordings(recordings, validation=None):
+    """Every check across the recordings of one design, before any fit (fast: two QR factors of
+    at most :data:`CAUSALITY_WINDOW` rows per file): one sample time
+    (:func:`common_sample_time`, over the estimation and validation recordings together) and the
+    input/output columns the right way round (:func:`check_causality`).
+
+    Returns
+    -------
+    (recordings, validation) : lists
+        At the common sample time; ``validation`` as given when None.
+
+    Raises
+    ------
+    RecordingError
+        No common rate, or a recording whose output overwhelmingly leads its input.
+    """
+    import warnings
+
+    from .errors import DesignerWarning
+
+    recs = list(recordings)
+    vals = list(validation) if validation is not None else [None] * len(recs)
+    both = common_sample_time(recs + vals)
+    recs, vals = both[:len(recs)], both[len(recs):]
+    for r in [r for r in recs + vals if r is not None]:
+        c = check_causality(r)
+        u_col, y_col = r.columns.get("input", "u"), r.columns.get("output", "y")
+        stats = (f"future-input statistic {c.noncausal:.0f} against past-input {c.causal:.0f}, "
+                 f"noise level {CAUSALITY_CHI2:.0f}")
+        if c.verdict == "swapped":
+            raise RecordingError(f"{r.label}: output {y_col!r} appears to lead input {u_col!r} ({stats}): "
+                                 "are the columns swapped?")
+        if c.verdict == "suspect":
+            warnings.warn(f"{r.label}: output {y_col!r} partly leads input {u_col!r} ({stats}): feedback "
+                          "in the recording, or swapped columns?", DesignerWarning, stacklevel=2)
+    return recs, (vals if validation is not None else None)
