@@ -10,9 +10,10 @@ The rules, in one place (each one is also the ``rule`` text written to ``validat
 ``derived``):
 
 * **signals** — actuator limits: the recorded input range; operating point: the median over the
-  recordings of the identified equilibrium; sensor range: the recorded range widened by 10 spans
-  on each side; normalization: half the actuator range and half the recorded output span;
-  noise: the median ARX residual standard deviation.
+  recordings of the identified equilibrium; sensor range: the recorded range widened by one span
+  on each side, or to half a span beyond the steady state the actuator reaches when closer, at
+  least a quarter span (:func:`sensor_range`); normalization: half the actuator range and half
+  the recorded output span; noise: the median ARX residual standard deviation.
 * **target loop speed** — half the *actuator-authority bandwidth*: the highest frequency at
   which ``|G(jw)| x headroom`` still cancels an output disturbance of the validation size on
   every payload (Skogestad & Postlethwaite, sec. 5.11); raised to 1.5 x an unstable pole;
@@ -231,8 +232,9 @@ def derive_defaults(cfg: DesignConfig, models, *, domain: str = "discrete") -> t
         "operating point")
     y_lo, y_hi = min(f.y_min for f in facts), max(f.y_max for f in facts)
     span = max(y_hi - y_lo, 1e-12)
-    put("sensor.y_min", y_lo - 10 * span, "recorded output range widened by 10 spans below")
-    put("sensor.y_max", y_hi + 10 * span, "recorded output range widened by 10 spans above")
+    s_lo, s_hi, s_rule = sensor_range(facts, v["controller.u_min"], v["controller.u_max"])
+    put("sensor.y_min", s_lo, f"{s_rule} (lower end)")
+    put("sensor.y_max", s_hi, f"{s_rule} (upper end)")
     put("polytope.input_scale", max(u_half, 1e-12), "half the actuator range")
     put("polytope.output_scale", max(0.5 * span, 1e-12), "half the recorded output span")
     put("validation.noise_std", _median([f.noise_std for f in facts]),
@@ -335,6 +337,47 @@ def derive_defaults(cfg: DesignConfig, models, *, domain: str = "discrete") -> t
         "[target speed / 5, min(5 x target speed, 0.5 pi/dt)]: the chain y^(r) = b0 u must hold where the "
         "loop acts")
     return v, d
+
+
+#: Widening of the recorded output range on each side, in recorded spans, of the derived sensor
+#: range: at most SENSOR_WIDEN_MAX, at least SENSOR_WIDEN_MIN (readings like the recorded ones,
+#: noise and the validation steps of 20 % of the span must never fault); REACH_MARGIN spans beyond
+#: the steady state the actuator can reach.
+SENSOR_WIDEN_MAX = 1.0
+SENSOR_WIDEN_MIN = 0.25
+REACH_MARGIN = 0.5
+
+
+def sensor_range(facts: list[PlantFacts], u_min: float, u_max: float) -> tuple[float, float, str]:
+    """``(y_min, y_max, rule)``: the plausible reading range the runtime faults outside.
+
+    The recorded output range ``[lo, hi]`` (span ``S``) widened on each side by one span, or only
+    to :data:`REACH_MARGIN` spans beyond the steady state the actuator range can reach
+    (``y0 + DC gain x (u_min - u0)`` … ``y0 + DC gain x (u_max - u0)`` over the payloads) when that
+    is closer, and never by less than :data:`SENSOR_WIDEN_MIN` spans. The reach is used only when
+    every payload is stable with a finite DC gain (an integrating or unstable plant reaches any
+    output). A 0–2.4 m/s conveyor driven by 0–12 V at 0.2 (m/s)/V gets ``[-1.2, 3.6]`` m/s (the
+    former rule, ten spans each side, gave ±28 m/s and let any wild reading pass).
+    """
+    y_lo, y_hi = min(f.y_min for f in facts), max(f.y_max for f in facts)
+    span = max(y_hi - y_lo, 1e-12)
+    lo, hi = y_lo - SENSOR_WIDEN_MAX * span, y_hi + SENSOR_WIDEN_MAX * span
+    rule = "recorded output range widened by one span each side"
+    stable = all(np.isfinite(f.dc_gain) and not f.integrator and f.unstable_rate == 0.0 for f in facts)
+    if stable:
+        ends = []
+        for f in facts:
+            u0 = f.u0 if f.u0 is not None else f.u_mean
+            y0 = f.y0 if f.y0 is not None else f.y_mean
+            ends += [y0 + f.dc_gain * (u_min - u0), y0 + f.dc_gain * (u_max - u0)]
+        r_lo, r_hi = min(ends) - REACH_MARGIN * span, max(ends) + REACH_MARGIN * span
+        lo, hi = max(lo, r_lo), min(hi, r_hi)
+        rule += (f", or to {REACH_MARGIN:g} span beyond the steady state the actuator range reaches "
+                 f"(DC gain x actuator range: {min(ends):.4g} .. {max(ends):.4g}) when closer")
+    lo = min(lo, y_lo - SENSOR_WIDEN_MIN * span)
+    hi = max(hi, y_hi + SENSOR_WIDEN_MIN * span)
+    rule += f", at least {SENSOR_WIDEN_MIN:g} span beyond the recording"
+    return float(lo), float(hi), rule
 
 
 def disturbance_sizes(values: dict, facts: list[PlantFacts]) -> tuple[float, str, float]:
