@@ -174,8 +174,9 @@ def delay_grid(recordings, *, limit: int = 30) -> tuple[int, int, str, list]:
     nk_min = min((e.nk_low for e in known), default=0)
     best = [e.loss_argmin for e in known]
     nk_max = int(min(limit, max(3, nk_min + 2, (max(best) + 2) if best else 3)))
-    shown = ", ".join(f"{r.name}: " + ("-" if e is None else f"{e.nk_low}..{e.nk_high} (loss scan {e.loss_argmin})")
-                      for r, e in zip(recordings, est, strict=True))
+    shown = ", ".join(
+        f"{r.name}: " + ("-" if e is None else f"{e.nk_low}..{e.nk_high} (loss scan {e.loss_argmin})")
+        for r, e in zip(recordings, est, strict=True))
     rule = (f"nk {nk_min}..{nk_max}: from the smallest lower end of the delay intervals the data support "
             f"to max(3, largest loss-scan delay + 2); per recording {shown}")
     return nk_min, nk_max, rule, est

@@ -50,5 +50,6 @@ def test_resonant_recording_beyond_the_steady_state_keeps_a_quarter_span():
 def test_several_payloads_use_the_widest_reach():
     a, b = _facts(), _facts(dc_gain=0.3, y_max=3.6)
     lo, hi, _ = sensor_range([a, b], 0.0, 12.0)
-    # reach: 1.2 + 0.3 x (0 - 6) = -0.6 .. 1.2 + 0.3 x 6 = 3.0 ; span 3.6: [-0.6 - 1.8, max(3.0 + 1.8, 3.6 + 0.9)]
+    # reach: 1.2 + 0.3 x (0 - 6) = -0.6 .. 1.2 + 0.3 x 6 = 3.0; span 3.6:
+    # [-0.6 - 1.8, max(3.0 + 1.8, 3.6 + 0.9)]
     assert (lo, hi) == pytest.approx((-2.4, 4.8))

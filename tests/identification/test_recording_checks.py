@@ -41,7 +41,7 @@ def _write(path, dt, u, y):
     with open(path, "w") as fh:
         fh.write("time,u,y\n")
         for row in zip(t, u, y, strict=True):
-            fh.write("%.9g,%.9g,%.9g\n" % row)
+            fh.write(f"{row[0]:.9g},{row[1]:.9g},{row[2]:.9g}\n")
     return path
 
 
@@ -89,8 +89,10 @@ def test_swapped_columns_are_refused_before_any_fit():
 
 
 # closed loop is left out: the input reacts to the output, so swapping is not told apart there
-@pytest.mark.parametrize("path", [p for p in COMMITTED if "validation" not in p.name and p not in CLOSED_LOOP],
-                         ids=lambda p: f"{p.parent.name}/{p.name}")
+OPEN_LOOP_ESTIMATION = [p for p in COMMITTED if "validation" not in p.name and p not in CLOSED_LOOP]
+
+
+@pytest.mark.parametrize("path", OPEN_LOOP_ESTIMATION, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_swapped_open_loop_recordings_are_caught(path):
     rec = load_recording(path)
     assert check_causality(replace(rec, u=rec.y, y=rec.u)).verdict == "swapped"
