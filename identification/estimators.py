@@ -147,6 +147,13 @@ def _oe(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
     return fit_oe(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
 
 
+def _subspace(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+    from .subspace import fit_subspace
+
+    return fit_subspace(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset,
+                        reference=reference)
+
+
 def _bj(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
     from .pem import fit_bj
 
@@ -166,6 +173,8 @@ register(Estimator("iv", _iv, "refined instrumental variables (SRIV) of B/A", "a
                    open_loop=True, closed_loop=False))
 register(Estimator("oe", _oe, "output-error prediction-error method, B/F", "white output (sensor) noise",
                    open_loop=True, closed_loop=False))
+register(Estimator("subspace", _subspace, "PO-MOESP subspace state space, as B/F",
+                   "any noise independent of u (no parameter covariance)", open_loop=True, closed_loop=False))
 register(Estimator("bj", _bj, "Box-Jenkins prediction-error method, B/F with noise model C/D",
                    "noise C/D e (first order)", open_loop=False, closed_loop=True))
 register(Estimator("two_stage", _two_stage, "two-stage closed-loop method: u = S r, then OE on S r",

@@ -10,7 +10,7 @@ from .estimators import choose_estimator
 from .identify import IdentifiedModel, _t, identify
 from .operating_point import estimate_operating_point
 from .order import check_grid, check_orders, select_common_order
-from .recording import load_recording
+from .recording import check_recordings, load_recording
 
 __all__ = ["identify_recordings", "models_document", "TOOL_NAME"]
 
@@ -28,7 +28,9 @@ def identify_recordings(
 ) -> list[IdentifiedModel]:
     """Read every recording (and its validation recording), then identify each.
 
-    All files are read and checked, and the order grid (or the fixed orders) checked against
+    All files are read and checked (each one, then across them:
+    :func:`~identification.recording.check_recordings` resamples to one sample time or refuses,
+    and refuses swapped input/output columns), and the order grid (or the fixed orders) checked against
     every recording's length and the work budget, before any fit, so a bad input fails fast and
     nothing is half-done. ``columns`` holds ``time_col``, ``input_col``, ``output_col``, ``dt``
     for :func:`~identification.recording.load_recording`, and optionally ``reference_col``: the
@@ -73,15 +75,24 @@ def identify_recordings(
     refs = None
     if reference_col is not None:  # the reference read as the "output" of the same file and rows
         refs = [load_recording(p, **{**columns, "output_col": reference_col}).y for p in paths]
+    recs, vals = check_recordings(recs, vals)  # one sample time, columns the right way round
+    if refs is not None:
+        for r, ref in zip(recs, refs, strict=True):
+            if ref.size != r.n_samples:
+                raise ConfigError(f"{r.label}: the reference column {reference_col!r} cannot be used on a "
+                                  "recording resampled to the common sample time; record every "
+                                  "payload at the same rate")
     method = options.get("operating_point") or "offset"
     ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset
     grid = {k: options[k] for k in ("na_max", "nb_max", "nk_max") if options.get(k) is not None}
-    if not all(fixed) and "nk_max" not in grid:  # derived: two beyond the delay the data show
-        from .delay import delay_grid_bound
+    if not all(fixed) and "nk_max" not in grid:  # derived: from the delays the data support
+        from .delay import delay_grid
 
-        grid["nk_max"], rule = delay_grid_bound(recs)
-        notes_nk = f"identification.nk_max = {grid['nk_max']}: {rule}"
+        nk_min, grid["nk_max"], rule, _ = delay_grid(recs)
+        if nk_min <= grid["nk_max"]:
+            grid["nk_min"] = nk_min
+        notes_nk = f"identification.nk_min = {grid.get('nk_min', 0)}, nk_max = {grid['nk_max']}: {rule}"
     else:
         notes_nk = None
     # bounded work: every recording is checked against the grid / orders before any fit
@@ -90,7 +101,8 @@ def identify_recordings(
             check_orders(r.n_samples, na=na, nb=nb, nk=nk, offset=offset, label=r.label)
         else:
             check_grid(r.n_samples, na_max=grid.get("na_max", 10), nb_max=grid.get("nb_max", 10),
-                       nk_max=grid.get("nk_max", 3), offset=offset, label=r.label)
+                       nk_max=grid.get("nk_max", 3), nk_min=grid.get("nk_min", 0), offset=offset,
+                       label=r.label)
     datasets = []
     val_sets = []
     for r, v, op in zip(recs, vals, ops, strict=True):

@@ -139,8 +139,8 @@ def test_models_json_carries_the_choice_and_the_feedback_test(tmp_path):
     doc = {"schema_version": SCHEMA_VERSION, **to_jsonable(models_document(models))}
     validate(doc, "models")
     for m in doc["models"]:
-        assert m["estimator"]["method"] in ("iv", "oe")
+        assert m["estimator"]["method"] in ("iv", "oe", "subspace")  # consistent under sensor noise
         assert m["arx"]["estimator"] == m["estimator"]["method"]
         assert m["closed_loop"]["detected"] is False and "evidence" in m["closed_loop"]
         assert (m["arx"]["na"], m["arx"]["nb"], m["arx"]["nk"]) == (3, 3, 1)  # the fixed structure
-        assert {c["method"] for c in m["estimator"]["candidates"]} == {"ls", "iv", "oe"}
+        assert {c["method"] for c in m["estimator"]["candidates"]} == {"ls", "iv", "oe", "subspace"}
