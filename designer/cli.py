@@ -146,7 +146,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nk-max", type=_order(0, "an order-search bound"), default=None,
                    help="largest delay nk searched (default: 2 beyond the delay the data show, at least 3)")
     p.add_argument("--criterion", default="bic", choices=("bic", "aic", "validation"))
-    p.add_argument("--estimator", default="auto", choices=("auto", "ls", "iv", "oe", "subspace", "bj", "two_stage"),
+    p.add_argument("--estimator", default="auto",
+                   choices=("auto", "ls", "iv", "oe", "subspace", "bj", "two_stage"),
                    help="auto (candidates compared on held-out data), least squares, refined IV, "
                         "output error, Box-Jenkins, two-stage closed loop")
     p.add_argument("--operating-point", default="offset", choices=("offset", "mean", "linear", "none"),

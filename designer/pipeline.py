@@ -479,7 +479,8 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
     ``lmi.observer.alpha``, ``lmi.region.alpha``) are tried in order until the deployed loop is
     proved (on the polytope, and with ``data``: with every full-order model and against the
     uncertainty bound, :func:`_loop_certificate`) and meets the loop requirements
-    (noise-to-control gain, disk margin) on every vertex; the first such design is kept, else the proved design closest to its
+    (noise-to-control gain, disk margin) on every vertex; the first such design is kept, else the
+    proved design closest to its
     limits, else the certified synthesis whose deployed loop has the smallest vertex spectral
     radius, else the first attempt. ``stop_if_unreliable`` ends the search when its first attempt's
     synthesis failed numerically (:func:`_numerically_unreliable`; the caller changes domain).
@@ -743,7 +744,8 @@ def _loop_certificate(section, vertices, values, domain, labels, *, models=None,
     full = full_model_stability(section, [(m.name, m.sampled(dt)) for m in data.full], dt)
     robust = robust_stability(section, [(m.name, m.sampled(dt)) for m in models], list(data.bounds), dt)
     return data_certificate(cert, full, robust,
-                            require_robust=values.get("certificate.uncertainty", "required") != "reported"), Ms
+                            require_robust=values.get("certificate.uncertainty", "required")
+                            != "reported"), Ms
 
 
 def _continuous_plants(models, vertices, domain) -> list:

@@ -192,7 +192,8 @@ class ArxModel:
             "n_samples": self.n_samples,
             "determination": self.determination,
             "cond": self.cond,
-            "solver": {"ls": "householder_qr", "iv": "refined_iv", "subspace": "po_moesp_qr_svd"}.get(self.estimator,
+            "solver": {"ls": "householder_qr", "iv": "refined_iv",
+                       "subspace": "po_moesp_qr_svd"}.get(self.estimator,
                                                                        "levenberg_marquardt"),
             **({} if self.noise_model is None else {"noise_model": self.noise_model.to_dict()}),
         }

@@ -167,9 +167,11 @@ def models_document(models: Sequence[IdentifiedModel], *, uncertainty: Sequence 
 
     bounds = uncertainty_bounds(models) if uncertainty is None else list(uncertainty)
     if len(bounds) != len(models):
-        raise DimensionError(f"models document: {len(bounds)} uncertainty bound(s) for {len(models)} model(s)")
+        raise DimensionError(f"models document: {len(bounds)} uncertainty bound(s) for {len(models)} "
+                             "model(s)")
     doc = {"tool": {"name": TOOL_NAME, "version": tool_version},
-           "models": [{**m.to_dict(), "uncertainty": b.to_dict()} for m, b in zip(models, bounds, strict=True)]}
+           "models": [{**m.to_dict(), "uncertainty": b.to_dict()}
+                      for m, b in zip(models, bounds, strict=True)]}
     joints = [m.joint for m in models if m.joint is not None]
     if joints:
         doc["order_selection"] = joints[0].to_dict()

@@ -219,7 +219,8 @@ def uncertainty_bound(model, control_model=None, *, band=None) -> UncertaintyBou
             f"Welch H1 |G_hat - G_c|/|G_c| + confidence radius at {n_bins} bins with coherence >= "
             f"{COHERENCE_MIN:g}, the lowest bins held below them); at least {UNINFORMED_FLOOR:g} above the "
             f"excited band {lo:.4g}-{hi:.4g} rad/s (the data do not inform it); envelope: running max over "
-            f"+-{ENVELOPE_OCTAVES:.3g} octave, non-decreasing above the band; at z = exp(j w dt), dt = {dt:g} s"
+            f"+-{ENVELOPE_OCTAVES:.3g} octave, non-decreasing above the band; at z = exp(j w dt), "
+            f"dt = {dt:g} s"
             + ("" if control_model is not None else "; G_c = the identified model (no reduction)"))
     comps = {"reduction": red, "covariance": cov, "nonparametric": nonpar, "raw": raw}
     return UncertaintyBound(w, env, comps, rule, (float(lo), float(hi)), model.name, dt)

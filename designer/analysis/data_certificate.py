@@ -32,7 +32,8 @@ The norms are taken in the state basis balanced by an exact power-of-two diagona
 (``M`` does not change). Where the loop is far from normal the resolvent norms are large and
 this bound is poor; then the global Lipschitz bound ``|M(θ) − M(θ_k)| <= L |θ − θ_k|`` with
 ``L = ‖C (zI − A)⁻² B‖∞`` (the verified H∞ norm of the cascade,
-:func:`designer.analysis.norms.hinf_norm_discrete`) is used where it is smaller. Each cell between neighbouring grid angles is covered from both ends (``δ = 2 sin(h/4)`` for a
+:func:`designer.analysis.norms.hinf_norm_discrete`) is used where it is smaller. Each cell
+between neighbouring grid angles is covered from both ends (``δ = 2 sin(h/4)`` for a
 cell of width ``h`` rad); ``|W|`` is interpolated log-linearly between its table points, which
 are grid points, so its largest value on a cell is at one of the cell's ends. Cells whose bound
 reaches 1 are bisected, up to :data:`MAX_GRID_POINTS` points; a grid point with ``|W M| >= 1``
@@ -277,11 +278,9 @@ def weighted_peak(A, B, C, D, weight, dt: float, *, breaks=(), points: int = GRI
         h = np.diff(w) * dt
         delta = 2.0 * np.sin(h / 4.0)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            def side(i):
-                den = 1.0 - delta * rn[i]
-                return np.where(den > 0, m[i] + delta * d1[i] + delta**2 * g[i] * rn[i] / np.where(den > 0, den, 1.0),
-                                np.inf)
-            cell_m = np.maximum(side(slice(None, -1)), side(slice(1, None)))
+            lo, hi = slice(None, -1), slice(1, None)
+            cell_m = np.maximum(_cell_side(m[lo], d1[lo], g[lo], rn[lo], delta),
+                                _cell_side(m[hi], d1[hi], g[hi], rn[hi], delta))
             cell_m = np.minimum(cell_m, np.maximum(m[:-1], m[1:]) + lip * h / 2.0) * (1.0 + ROUNDING)
         cell = np.maximum(W[:-1], W[1:]) * cell_m
         bad = np.flatnonzero(~(cell < 1.0))
@@ -289,12 +288,21 @@ def weighted_peak(A, B, C, D, weight, dt: float, *, breaks=(), points: int = GRI
             return WeightedPeak(float(max(cell.max(), sampled.max())), float(sampled[k_max]), float(w[k_max]),
                                 w.size, True, False)
         if w.size + bad.size > max_points:
-            return WeightedPeak(float(cell.max()), float(sampled[k_max]), float(w[k_max]), w.size, False, False)
+            return WeightedPeak(float(cell.max()), float(sampled[k_max]), float(w[k_max]), w.size,
+                                False, False)
         wn = 0.5 * (w[bad] + w[bad + 1])
         new = evaluate(wn)
         order = np.argsort(np.r_[w, wn], kind="stable")
         w = np.r_[w, wn][order]
         m, d1, g, rn, W = (np.r_[old, add][order] for old, add in zip((m, d1, g, rn, W), new, strict=True))
+
+
+def _cell_side(m, d1, g, rn, delta):
+    """Bound of |T| over a cell from one of its ends (the resolvent bound of the module
+    docstring; infinite where ``delta · rn >= 1``)."""
+    den = 1.0 - delta * rn
+    ok = den > 0
+    return np.where(ok, m + delta * d1 + delta**2 * g * rn / np.where(ok, den, 1.0), np.inf)
 
 
 def robust_stability(section: dict, plants, bounds, dt: float) -> SetResult:
@@ -332,12 +340,14 @@ def robust_stability(section: dict, plants, bounds, dt: float) -> SetResult:
     ok = all(r["proved"] for r in rows)
     worst = max(rows, key=lambda r: r["value"])
     names = ", ".join(r["model"] for r in rows)
-    plant_set = (f"every G = G_c (1 + Delta W), Delta stable with |Delta| <= 1, around each of the {len(rows)} "
+    plant_set = (f"every G = G_c (1 + Delta W), Delta stable with |Delta| <= 1, around each of the "
+                 f"{len(rows)} "
                  f"control models ({names}), W = the model's uncertainty bound (models.json "
                  "models[i].uncertainty)")
     at = "" if worst.get("at_rad_s") is None else f" at {worst['at_rad_s']:.4g} rad/s"
     if ok:
-        st = (f"robustly stable for {plant_set}: max |W T| {worst['sampled_peak']:.4g} on the grid, verified <= "
+        st = (f"robustly stable for {plant_set}: max |W T| {worst['sampled_peak']:.4g} on the grid, "
+              "verified <= "
               f"{worst['value']:.6g} < 1 on [0, pi/dt] with an inter-sample bound ({worst['model']}{at})")
     else:
         bad = [r for r in rows if not r["proved"]]
@@ -346,7 +356,8 @@ def robust_stability(section: dict, plants, bounds, dt: float) -> SetResult:
                                                  not math.isfinite(r["value"]) else
                                                  f"|W T| reaches {r['value']:.4g}"
                                                  + ("" if r.get("refuted") else " (bound inconclusive)")
-                                                 + (f" at {r['at_rad_s']:.4g} rad/s" if r.get('at_rad_s') else ""))
+                                                 + (f" at {r['at_rad_s']:.4g} rad/s"
+                                                    if r.get('at_rad_s') else ""))
                           for r in bad))
     return SetResult("uncertainty", plant_set, ok, "small gain |W T| < 1 on a verified frequency grid",
                      float(worst["value"]), worst["model"] + at, st, tuple(rows))

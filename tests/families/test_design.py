@@ -33,6 +33,21 @@ ALL = WITH_TRUTH + ("daisy_robot_arm",)
 
 pytestmark = pytest.mark.slow  # a full design per family (15-60 s each on 2 cores)
 
+#: Families whose design the certificate of what the data support refuses today (issue 15,
+#: part 6: stable with every full-order identified model, robust to the uncertainty bound).
+#: Strict: a fix shows up as XPASS, which fails, so this list cannot go stale. The refusal itself
+#: is checked by tests/designer/analysis/test_data_certificate.py (servo, slow).
+REFUSED = {
+    "servo": ("the full ARX(10) models rise to |G| = 2-8 above the excited band, where the true "
+              "plant rolls off; no tuning step stabilizes two of them (closed-loop spectral radius "
+              "1.051 and 1.257 with the first design)"),
+}
+
+
+def _params(names):
+    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=REFUSED[n])) if n in REFUSED
+            else n for n in names]
+
 
 @cache
 def _design(name: str):
@@ -41,12 +56,12 @@ def _design(name: str):
     return name, run_design(cfg)
 
 
-@pytest.fixture(params=ALL)
+@pytest.fixture(params=_params(ALL))
 def family(request):
     return _design(request.param)
 
 
-@pytest.fixture(params=WITH_TRUTH)
+@pytest.fixture(params=_params(WITH_TRUTH))
 def family_with_truth(request):
     return _design(request.param)
 

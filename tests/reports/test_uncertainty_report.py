@@ -46,7 +46,8 @@ def test_report_shows_the_bound_beside_the_model_and_the_certificate_sets(full, 
     full["models"]["models"][0]["uncertainty"] = _uncertainty()
     cert = full["gains"].setdefault("certificate", {}).setdefault("lmi", {}) or {}
     cert.update({"proved": False, "method": "not proved", "statement": "s",
-                 "sets": [{"name": "hull", "plant_set": "hull of 3", "proved": True, "method": "common_quadratic",
+                 "sets": [{"name": "hull", "plant_set": "hull of 3", "proved": True,
+                           "method": "common_quadratic",
                            "worst": 0.95, "worst_at": "hull"},
                           {"name": "full_models", "plant_set": "3 full models", "proved": False,
                            "method": "eigenvalues", "worst": 1.2568, "worst_at": "heavy"}]})
