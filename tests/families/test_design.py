@@ -41,6 +41,10 @@ REFUSED = {
     "servo": ("the full ARX(10) models rise to |G| = 2-8 above the excited band, where the true "
               "plant rolls off; no tuning step stabilizes two of them (closed-loop spectral radius "
               "1.051 and 1.257 with the first design)"),
+    "daisy_robot_arm": ("the robust-stability test against the data's uncertainty bound fails: |W T| "
+                        "reaches 1256 at 1.609 rad/s, near the Nyquist frequency of dt = 1, where the "
+                        "relative bound is large (the control model's gain is small there); the hull "
+                        "and the full-order model pass"),
 }
 
 
