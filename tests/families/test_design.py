@@ -43,8 +43,8 @@ REFUSED = {
               "1.051 and 1.257 with the first design)"),
     "daisy_robot_arm": ("the robust-stability test against the data's uncertainty bound fails: |W T| "
                         "reaches 1256 at 1.609 rad/s, near the Nyquist frequency of dt = 1, where the "
-                        "relative bound is large (the control model's gain is small there); the hull "
-                        "and the full-order model pass"),
+                        "relative bound is large (the control model's gain is small there), and no "
+                        "tuning step passes it"),
 }
 
 
