@@ -73,25 +73,35 @@ def _recording(family, name, kind):
 TRUTH_RTOL = 1e-9
 #: CSVs hold 7 significant digits: a regenerated value may round the other way at the last one.
 CSV_DIGITS = 7
+#: Families recorded in closed loop. There a reading that rounds to the neighbouring quantum on
+#: another build changes the next command by (controller gain x quantum), and the loop carries
+#: the difference on: measured with numpy 1.26 / scipy 1.11 against the committed unstable
+#: family, up to 2e-4 of a column's span (u) and 6e-5 (y), and 1e-5 relative in the realised
+#: figures of truth.json. 1e-3 of the span (figures: relative) still fails on any change of the
+#: generator's seed, inputs or parameters, which move the signals by a good part of their span.
+CLOSED_LOOP_FAMILIES = ("unstable", "level_tank")
+CLOSED_LOOP_RTOL = 1e-3
 
 
-def _assert_same_numbers(new, old, where: str, scale: float = 0.0) -> None:
+def _assert_same_numbers(new, old, where: str, scale: float = 0.0, *, loose: tuple = ()) -> None:
     """``new`` equals ``old`` (parsed JSON): keys, strings, integers and booleans exactly (the
     seeds, sizes and settings the generator was given), floats within :data:`TRUTH_RTOL` of the
-    larger of their own magnitude and their sibling list's (``scale``)."""
+    larger of their own magnitude and their sibling list's (``scale``); within
+    :data:`CLOSED_LOOP_RTOL` where ``where`` contains one of ``loose``."""
     assert type(new) is type(old) or {type(new), type(old)} <= {int, float}, where
     if isinstance(old, dict):
         assert sorted(new) == sorted(old), f"{where}: keys differ"
         for k in old:
-            _assert_same_numbers(new[k], old[k], f"{where}.{k}")
+            _assert_same_numbers(new[k], old[k], f"{where}.{k}", loose=loose)
     elif isinstance(old, list):
         assert len(new) == len(old), f"{where}: length {len(new)} != {len(old)}"
         nums = [abs(v) for v in _flat(old) if isinstance(v, float)]
         sib = max(nums, default=0.0)
         for i, (a, b) in enumerate(zip(new, old, strict=True)):
-            _assert_same_numbers(a, b, f"{where}[{i}]", max(scale, sib))
+            _assert_same_numbers(a, b, f"{where}[{i}]", max(scale, sib), loose=loose)
     elif isinstance(old, float) or isinstance(new, float):
-        tol = TRUTH_RTOL * max(abs(old), abs(new), scale)
+        rtol = CLOSED_LOOP_RTOL if any(part in where for part in loose) else TRUTH_RTOL
+        tol = rtol * max(abs(old), abs(new), scale)
         assert abs(new - old) <= tol, f"{where}: {new!r} != {old!r} (tolerance {tol:.3g})"
     else:
         assert new == old, f"{where}: {new!r} != {old!r}"
@@ -128,7 +138,9 @@ def test_generator_reproduces_the_committed_files(family, tmp_path):
     expected = sorted(["truth.json"] + [r["path"] for p in truth["payloads"].values()
                                         for r in p["recordings"].values()])
     assert written == expected
-    _assert_same_numbers(json.loads((tmp_path / "truth.json").read_text()), truth, family)
+    closed = family in CLOSED_LOOP_FAMILIES
+    _assert_same_numbers(json.loads((tmp_path / "truth.json").read_text()), truth, family,
+                         loose=(".recordings.",) if closed else ())
     quanta = {r["path"]: p["noise"]["quantum"] for p in truth["payloads"].values()
               for r in p["recordings"].values()}
     for fname in written:
@@ -142,6 +154,8 @@ def test_generator_reproduces_the_committed_files(family, tmp_path):
         tol = _csv_tolerance(b, 0.0)
         iy = header.split(",").index("y")
         tol[:, iy] = _csv_tolerance(b[:, iy], quanta[fname])  # the reading is quantized
+        if closed:
+            tol = np.maximum(tol, CLOSED_LOOP_RTOL * np.ptp(b, axis=0))
         bad = np.abs(a - b) > tol
         assert not bad.any(), (f"{family}/{fname}: {int(bad.sum())} value(s) differ beyond the last "
                                f"printed digit, first at row {int(np.argwhere(bad)[0][0]) + 1}")
