@@ -51,7 +51,7 @@ def test_auto_picks_a_bf_estimator_over_least_squares_under_sensor_noise():
     assert na + nb > 8
     choice = choose_estimator([(u, y, dt)], proposal=search.selected, estimate_offset=True,
                               validation=[(uv, yv)])
-    assert choice.method in ("iv", "oe")
+    assert choice.method in ("iv", "oe", "subspace")
     # no spurious order nor dead time: the true delay is one sample (nk = 1), the order 3
     c_na, c_nb, c_nk = choice.structure
     assert c_nk == 1 and 2 <= c_na <= 3
@@ -61,7 +61,7 @@ def test_auto_picks_a_bf_estimator_over_least_squares_under_sensor_noise():
     assert "held-out" in choice.reason
     entry = choice.entry(0)
     assert entry["method"] == choice.method and entry["structure"]["nk"] == 1
-    assert {c["method"] for c in entry["candidates"]} == {"ls", "iv", "oe"}
+    assert {c["method"] for c in entry["candidates"]} == {"ls", "iv", "oe", "subspace"}
     assert choice.closed_loop_entry(0)["detected"] is False
 
 
