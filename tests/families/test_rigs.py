@@ -27,10 +27,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.signal import lfilter, tf2ss
 
+from tests.families.test_truth import _reference_pid_step  # the other families' PI(D) loop
 from tests.families.truth import (
     FAMILIES,
     RIG_NAMES,
-    TruePlant,
     arx_polynomials,
     load_family,
     recording_columns,
@@ -390,29 +390,6 @@ REFERENCE_PID = {
     "air_heater": (0.05, (0.1, 0.2, 0.0, 0.1), 0.5, (1.16, 1.21), (5.6, 7.7), 20.0),
     "mixed_rates": (0.01, (0.2, 4.0, 0.0, 0.01), 2.0, (4.9, 6.9), (0.3, 0.9), 3.0),
 }
-
-
-def _reference_pid_step(p, dt, gains, d, duration):
-    """Discrete PI(D) at dt: u = u0 + Kp e + I - Kd d/dt(y_f), e = y0 - y, y_f = first-order
-    filtered y (Tf), backward Euler, integrator updated after the output; input step d at t = 0."""
-    kp, ki, kd, tf = gains
-    plant = TruePlant(p, dt)
-    n = int(round(duration / dt))
-    y_dev = np.empty(n)
-    integ, y_f = 0.0, p.y0
-    a = tf / (tf + dt)
-    for k in range(n):
-        y = plant.output()
-        y_dev[k] = y - p.y0
-        y_f_new = a * y_f + (1 - a) * y
-        u = p.u0 + kp * (p.y0 - y) + integ - kd * (y_f_new - y_f) / dt
-        y_f = y_f_new
-        integ += ki * dt * (p.y0 - y)
-        applied = plant.step(u, d=d)
-        assert p.u_min <= applied - d <= p.u_max
-    peak = np.max(np.abs(y_dev))
-    late = np.flatnonzero(np.abs(y_dev) > 0.02 * peak)
-    return y_dev, peak, (late[-1] + 1) * dt
 
 
 @pytest.mark.parametrize("family", RIG_NAMES)
