@@ -24,10 +24,9 @@ import tomllib
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.signal import lfilter, tf2ss
+from scipy.signal import lfilter
 
-from tests.families.test_truth import _reference_pid_step  # the other families' PI(D) loop
+from tests.families.test_truth import _ode_reference, _reference_pid_step  # shared references
 from tests.families.truth import (
     FAMILIES,
     RIG_NAMES,
@@ -40,7 +39,6 @@ CASES = [(f, n) for f in RIG_NAMES for n in load_family(f)]
 RECORDING_CASES = [(f, n, k) for f, n in CASES for k in ("estimation", "validation")]
 OPEN_LOOP = ("conveyor", "air_heater", "mixed_rates")
 
-ODE_RTOL = 1e-11  # solve_ivp tolerance of the reference integration
 ARX_AGREEMENT = 1e-7  # committed ARX form vs ODE, relative to the output's peak deviation
 TRUTH_RTOL = 1e-9  # committed JSON floats carry 12 significant digits
 NOISE_STD_RATIO = (0.9, 1.1)  # realised / documented sensor-noise std (the brief's 10 %)
@@ -80,22 +78,7 @@ def _z_scores(a, b, lags):
 # ----------------------------------------------------------------------------------------------
 # configs and truth entries
 # ----------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("family", RIG_NAMES)
-def test_config_holds_only_what_a_user_gives(family):
-    folder = FAMILIES / family
-    cfg = tomllib.loads((folder / "config.toml").read_text(encoding="utf-8"))
-    assert set(cfg) == {"recordings", "controller", "units"}
-    truth = load_family(family)
-    any_p = next(iter(truth.values()))
-    assert cfg["units"] == {"input": any_p.units["input"], "output": any_p.units["output"]}
-    assert set(cfg["controller"]) == {"dt", "u_min", "u_max"}
-    assert (cfg["controller"]["u_min"], cfg["controller"]["u_max"]) == (any_p.u_min, any_p.u_max)
-    assert [r["name"] for r in cfg["recordings"]] == list(truth)
-    for r in cfg["recordings"]:
-        assert set(r) == {"name", "path", "validation"}
-        rec = truth[r["name"]].raw["recordings"]
-        assert (r["path"], r["validation"]) == (rec["estimation"]["path"], rec["validation"]["path"])
-    assert (folder / "README.md").is_file() and (folder / "generate.py").is_file()
+# (test_config_holds_only_what_a_user_gives: test_truth.py, over every family)
 
 
 def _physics(family, p):
@@ -148,30 +131,10 @@ def test_truth_entry_is_the_stated_physics(family, name):
             p.noise["sensor_std_percent_of_span"] / 100 * (span[1] - span[0]), rel=1e-12)
 
 
-def _ode_reference(p, du, dt):
-    """Deviation y[k] by solve_ivp on the observable canonical realization, input delayed by Td."""
-    A, B, C, _ = tf2ss(p.num, p.den)
-    A, B, C = A.T, C.T, B.T  # same transfer function, another basis
-    n = du.size
-    switch = dt * np.arange(n) + p.dead_time_s
-
-    def u_delayed(t):
-        k = int(np.floor((t - p.dead_time_s) / dt + 1e-12))
-        return du[k] if 0 <= k < n else 0.0
-
-    t_end = dt * (n - 1)
-    times = np.unique(np.concatenate([dt * np.arange(n), switch[switch < t_end]]))
-    x = np.zeros(A.shape[0])
-    y = np.zeros(n)
-    for t0, t1 in zip(times[:-1], times[1:], strict=True):
-        if abs(t0 / dt - round(t0 / dt)) < 1e-9:
-            y[int(round(t0 / dt))] = float((C @ x)[0])
-        v = u_delayed(0.5 * (t0 + t1))
-        sol = solve_ivp(lambda _t, xx, v=v: A @ xx + B[:, 0] * v, (t0, t1), x, method="DOP853",
-                        rtol=ODE_RTOL, atol=1e-14 * (1 + np.abs(x).max()))
-        x = sol.y[:, -1]
-    y[n - 1] = float((C @ x)[0])
-    return y
+def _ode_deviation(p, du, dt):
+    """Deviation y[k] of the fine-grid ODE reference of test_truth.py (solve_ivp on the observable
+    canonical realization, input delayed by Td) for the input deviation ``du``."""
+    return _ode_reference(p, p.u0 + np.asarray(du, float), dt) - p.y0
 
 
 def _sampled_forms(p):
@@ -192,7 +155,7 @@ def test_committed_arx_form_is_the_zoh_of_the_continuous_plant_with_its_delay(fa
         rng = np.random.default_rng(11)
         n = nk + 12
         du = 0.2 * (p.u_max - p.u_min) * rng.uniform(-1, 1, n)
-        ref = _ode_reference(p, du, dt)
+        ref = _ode_deviation(p, du, dt)
         scale = np.max(np.abs(ref))
         np.testing.assert_allclose(lfilter(b, a, du), ref, rtol=0, atol=ARX_AGREEMENT * scale)
         # and the same as truth.py's state-space form (used by the replay tests)

@@ -439,10 +439,10 @@ def test_white_sensor_noise_would_make_least_squares_meaningless(family, name, s
 # ----------------------------------------------------------------------------------------------
 # configs, READMEs and the DaISy robot arm
 # ----------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("family", FAMILY_NAMES)
+@pytest.mark.parametrize("family", FAMILY_NAMES + RIG_NAMES)
 def test_config_holds_only_what_a_user_gives(family):
     folder = FAMILIES / family
-    cfg = tomllib.loads((folder / "config.toml").read_text())
+    cfg = tomllib.loads((folder / "config.toml").read_text(encoding="utf-8"))
     assert set(cfg) == {"recordings", "controller", "units"}
     truth = load_family(family)
     any_p = next(iter(truth.values()))
@@ -455,7 +455,7 @@ def test_config_holds_only_what_a_user_gives(family):
         rec = truth[r["name"]].raw["recordings"]
         assert (r["path"], r["validation"]) == (rec["estimation"]["path"], rec["validation"]["path"])
         assert (folder / r["path"]).is_file() and (folder / r["validation"]).is_file()
-    assert (folder / "README.md").is_file()
+    assert (folder / "README.md").is_file() and (folder / "generate.py").is_file()
 
 
 DAISY_ROBOT_ARM_SHA256 = "0507e1ddf4471730e758ec6cc596aa15a5bd292e8f7d8f0dfa048dd43f0adc27"
