@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["estimate_delay", "delay_grid_bound", "delay_interval", "delay_grid", "DelayEstimate",
+__all__ = ["estimate_delay", "delay_interval", "delay_grid", "DelayEstimate",
            "SCAN_ORDERS", "SIGNIFICANCE_Z", "LOSS_CHI2"]
 
 #: (na, nb) of the scanned ARX models.
@@ -166,8 +166,8 @@ def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30) -> DelayEstimate
 
 def delay_grid(recordings, *, limit: int = 30) -> tuple[int, int, str, list]:
     """``(nk_min, nk_max, rule, estimates)`` for the order search: ``nk_min`` the smallest lower end
-    of the recordings' delay intervals (:func:`delay_interval`), ``nk_max`` as
-    :func:`delay_grid_bound` (at least ``nk_min + 2``); ``estimates`` one
+    of the recordings' delay intervals (:func:`delay_interval`), ``nk_max`` two beyond the
+    largest loss-scan delay, at least 3 and at least ``nk_min + 2``; ``estimates`` one
     :class:`DelayEstimate` (or None) per recording."""
     est = [delay_interval(r.u, r.y, dt=r.dt, max_lag=limit) for r in recordings]
     known = [e for e in est if e is not None]
@@ -181,11 +181,3 @@ def delay_grid(recordings, *, limit: int = 30) -> tuple[int, int, str, list]:
             f"to max(3, largest loss-scan delay + 2); per recording {shown}")
     return nk_min, nk_max, rule, est
 
-
-def delay_grid_bound(recordings, *, limit: int = 30) -> tuple[int, str]:
-    """``(nk_max, rule)`` for the order search: two beyond the largest estimated delay, at least 3."""
-    est = [estimate_delay(r.u, r.y, dt=r.dt, max_lag=limit) for r in recordings]
-    known = [e for e in est if e is not None]
-    nk_max = int(min(limit, max(3, (max(known) + 2) if known else 3)))
-    shown = ", ".join(f"{r.name}: {'-' if e is None else e}" for r, e in zip(recordings, est, strict=True))
-    return nk_max, (f"max(3, largest estimated delay + 2) with the delays (ARX (4, 4, nk) loss scan) {shown}")

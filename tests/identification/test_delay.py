@@ -7,7 +7,7 @@ nk = 4, 5, 6 with the runtime's timing; unstable: no dead time, nk = 1).
 import numpy as np
 import pytest
 
-from identification.delay import delay_grid, delay_grid_bound, delay_interval, estimate_delay
+from identification.delay import delay_grid, delay_interval, estimate_delay
 from identification.recording import load_recording
 from tests.families.truth import FAMILIES, load_family
 
@@ -26,7 +26,7 @@ def test_grid_bound_covers_every_true_delay():
     for family in ("servo", "thermal", "arm", "unstable"):
         truth = load_family(family)
         recs = [load_recording(FAMILIES / family / f"{n}.csv") for n in truth]
-        nk_max, rule = delay_grid_bound(recs)
+        _, nk_max, rule, _ = delay_grid(recs)
         assert nk_max >= max(1 + int(round(p.dead_time_s / p.recording_dt)) for p in truth.values()) + 1
         assert nk_max >= 3 and "loss scan" in rule
 
