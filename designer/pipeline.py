@@ -695,6 +695,17 @@ class _DataSets:
 
     full: tuple
     bounds: tuple
+    control: tuple
+    _sampled: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def sampled(self, dt: float) -> tuple[list, list]:
+        """``(full, control)``: ``[(name, SampledModel)]`` of the full and the control models at
+        the controller rate, computed once per ``dt`` (the tuning ladder certifies many
+        designs against the same models)."""
+        if dt not in self._sampled:
+            self._sampled[dt] = ([(m.name, m.sampled(dt)) for m in self.full],
+                                 [(m.name, m.sampled(dt)) for m in self.control])
+        return self._sampled[dt]
 
 
 def _data_sets(full_models, models, reductions) -> _DataSets:
@@ -702,7 +713,7 @@ def _data_sets(full_models, models, reductions) -> _DataSets:
     from identification.uncertainty import uncertainty_bounds
 
     bounds = uncertainty_bounds(full_models, None if reductions is None else models)
-    return _DataSets(tuple(full_models), tuple(bounds))
+    return _DataSets(tuple(full_models), tuple(bounds), tuple(models))
 
 
 def _loop_certificate(section, vertices, values, domain, labels, *, models=None, data=None):
@@ -741,8 +752,9 @@ def _loop_certificate(section, vertices, values, domain, labels, *, models=None,
     cert = certify_vertices(np.array(Ms), loop=loop, plant_set=hull)
     if data is None or models is None:
         return cert, Ms
-    full = full_model_stability(section, [(m.name, m.sampled(dt)) for m in data.full], dt)
-    robust = robust_stability(section, [(m.name, m.sampled(dt)) for m in models], list(data.bounds), dt)
+    full_sampled, control_sampled = data.sampled(dt)
+    full = full_model_stability(section, full_sampled, dt)
+    robust = robust_stability(section, control_sampled, list(data.bounds), dt)
     return data_certificate(cert, full, robust,
                             require_robust=values.get("certificate.uncertainty", "required")
                             != "reported"), Ms
