@@ -264,7 +264,8 @@ def diagnose_infeasibility(
             b = getattr(obj, f"{which}_bound")
             if b is None:
                 continue
-            best = _optimal_bound(poly, region, obj, which, solver=solver, margin=margin, progress=progress)
+            best = optimal_bound(poly, region, obj, which, solver=solver, margin=margin,
+                                 progress=progress)["certified"]
             key = f"{objective_prefix}.{which}_bound"
             if best is None:
                 continue
@@ -287,15 +288,46 @@ def diagnose_infeasibility(
             "relaxations": relaxations, "solves": feasible.solves, **found}
 
 
-def _optimal_bound(poly, region, obj, which, *, solver, margin, progress):
-    """The optimal H∞ (or H2) bound under ``region`` and the other hard bound (certified)."""
+#: A hard bound is proved infeasible by the optimum when the solver's optimal value (status
+#: "optimal": primal and dual within the gap tolerance, so the dual value is a lower bound on
+#: every feasible bound) exceeds the requested bound by this relative amount.
+OPTIMUM_PROOF_RTOL = 1e-4
+
+
+def optimal_bound(poly, region, obj, which, *, solver, margin, progress, label: str = "diagnostics") -> dict:
+    """The optimal ``which`` ("hinf"/"h2") bound under ``region`` and the other hard bound of ``obj``.
+
+    Returns ``certified`` (the bound proved by the returned (X, K), or None), ``value`` (the
+    solver's optimal value, or None) and ``status`` (the solver's status)."""
     from .solve import solve_gain
 
     other = {"hinf_bound": obj.hinf_bound if which == "h2" else None,
              "h2_bound": obj.h2_bound if which == "hinf" else None}
     o = Objective(hinf_weight=1.0 if which == "hinf" else 0.0, h2_weight=1.0 if which == "h2" else 0.0,
                   form=obj.form, minimize_gain=False, **other)
-    sol = solve_gain(poly, region, o, solver=solver, margin=margin, progress=progress, label="diagnostics")
-    if sol.cc is None or not sol.cc["ok"]:
-        return None
-    return sol.cc[which]
+    sol = solve_gain(poly, region, o, solver=solver, margin=margin, progress=progress, label=label)
+    ok = sol.cc is not None and sol.cc["ok"]
+    return {"certified": sol.cc[which] if ok else None, "value": sol.solver.get(f"{which}_value"),
+            "status": sol.status}
+
+
+def bound_below_optimum(poly, region, obj, *, solver, margin, progress=None,
+                        label: str = "diagnostics") -> str | None:
+    """Why a hard bound of ``obj`` cannot be met, proved by the optimum under the rest, or None.
+
+    An interior-point solver may fail on the infeasible problem itself near its boundary
+    (Clarabel: "NumericalError" as the dual objective diverges); the problem without that bound
+    is strictly feasible and its optimum, solved to status "optimal", bounds every feasible
+    value from below (duality gap within the solver's tolerance)."""
+    for which, name in (("hinf", "H-inf"), ("h2", "H2")):
+        b = getattr(obj, f"{which}_bound")
+        if b is None:
+            continue
+        opt = optimal_bound(poly, region, obj, which, solver=solver, margin=margin, progress=progress,
+                            label=label)
+        v = opt["value"]
+        if opt["status"] == "optimal" and v is not None and v > b * (1 + OPTIMUM_PROOF_RTOL):
+            rest = "the region and the other hard bound" if obj.hinf_bound and obj.h2_bound else "the region"
+            return (f"the smallest {name} bound under {rest} is {v:.6g} (solver optimum), above the "
+                    f"required {which}_bound {b:g}")
+    return None

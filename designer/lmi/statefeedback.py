@@ -16,7 +16,7 @@ import numpy as np
 from identification.errors import ConfigError, DesignerWarning
 
 from .certify import Check, certify_state_feedback
-from .diagnostics import Feasibility, diagnose_infeasibility
+from .diagnostics import Feasibility, bound_below_optimum, diagnose_infeasibility
 from .objective import Objective
 from .plant_file import validate_plant_spec
 from .polytope import Polytope, basis_mismatch
@@ -99,8 +99,7 @@ def synthesize_polytope(
         # no certified solution: is the request itself (region and hard bounds) infeasible?
         st = _proved_infeasible(polytope, region, objective, sol, progress)
         if st:
-            warns.append("no certified solution of the criterion; the request alone (region and hard "
-                         "bounds, no criterion) was proved infeasible by the solver")
+            warns.append(f"no certified solution of the criterion; {st}")
             sol.K = sol.X = sol.cc = None
             sol.status = "infeasible"
     common = dict(region=region, dt=polytope.dt, stages=tuple(sol.stages), labels=tuple(polytope.labels),
@@ -172,12 +171,19 @@ def synthesize_polytope(
                            optimum=optimum, vertices=reports, **common)
 
 
-def _proved_infeasible(polytope, region, objective, sol, progress) -> bool:
-    """True when the solver proves the hard constraints (region, hard bounds) infeasible."""
+def _proved_infeasible(polytope, region, objective, sol, progress) -> str | None:
+    """Why the hard constraints (region, hard bounds) are infeasible, when the solver proves it."""
+    base = polytope.transformed(np.diag(sol.scaling["state_scaling"]))
     feas = Feasibility(solver=sol.solver_name, margin=sol.margin, progress=progress,
                        label="LMI state feedback: feasibility")
-    ok, status = feas.test(polytope.transformed(np.diag(sol.scaling["state_scaling"])), region, objective)
-    return (not ok) and status == "infeasible"
+    ok, status = feas.test(base, region, objective)
+    if ok:
+        return None
+    if status == "infeasible":
+        return "the request alone (region and hard bounds, no criterion) was proved infeasible by the solver"
+    return bound_below_optimum(base, region, objective.feasibility(), solver=sol.solver_name,
+                               margin=sol.margin, progress=progress,
+                               label="LMI state feedback: optimum without the hard bound")
 
 
 def _gain_info(sol, K) -> dict:
