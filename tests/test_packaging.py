@@ -1,7 +1,7 @@
 """The stated dependency bounds are the tested ones.
 
 ``pyproject.toml`` gives every dependency a lower bound; ``.ci/min-versions.txt`` pins exactly
-those releases for the CI run with the oldest allowed versions (``.ci/run``, step 3). The two
+those releases for the CI run with the oldest allowed versions (``.ci/run``, step 2). The two
 files must name the same packages at the same versions, or the "oldest tested" claim is false.
 """
 
