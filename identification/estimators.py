@@ -49,7 +49,7 @@ import numpy as np
 
 from .arx import ArxModel, fit_arx, fit_arx_iv, settling_samples, stable_polynomial
 from .errors import ConfigError, DesignerError
-from .validation import fit_percent, residual_tests, simulate_arx
+from .validation import fit_percent, residual_tests, simulate_compare
 
 __all__ = ["Estimator", "REGISTRY", "register", "estimator_names", "CandidateScore", "EstimatorChoice",
            "score_model", "refine_structure", "choose_estimator", "HOLDOUT_FRACTION", "SIMULATION_TIE",
@@ -246,7 +246,7 @@ def score_model(model: ArxModel, u, y, *, method: str | None = None) -> Candidat
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     k0 = max(model.na, model.nk + model.nb - 1)
-    sim = simulate_arx(model, u, y_init=y)
+    sim = simulate_compare(model, u, y)
     pct = fit_percent(y[k0:], sim[k0:])
     e, s = held_out_residuals(model, u, y)
     with np.errstate(over="ignore", invalid="ignore"):

@@ -54,7 +54,7 @@ from .arx import (
     structure_columns,
 )
 from .errors import ConfigError, IdentificationError
-from .validation import fit_percent, simulate_arx
+from .validation import fit_percent, simulate_compare
 
 __all__ = ["OrderCandidate", "OrderSearch", "JointCandidate", "JointOrderSearch", "select_order",
            "select_common_order", "check_grid", "CRITERIA", "MAX_NA", "MAX_NB", "MAX_NK",
@@ -398,7 +398,7 @@ class _Scorer:
             m = ArxModel(a=sol.theta[:na], b=sol.theta[na:na + nb], na=na, nb=nb, nk=nk, dt=self.dt,
                          offset=float(sol.theta[-1]) if self.offset else 0.0,
                          estimate_offset=self.offset)
-            fit = fit_percent(self.y_val, simulate_arx(m, self.u_val, y_init=self.y_val))
+            fit = fit_percent(self.y_val, simulate_compare(m, self.u_val, self.y_val))
         return OrderCandidate(na, nb, nk, p, float(sol.loss), float(N * logv + 2 * p),
                               float(N * logv + p * np.log(N)), fit, float(sol.determination),
                               s in self.exact)

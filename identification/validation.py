@@ -12,6 +12,7 @@ from .arx import ArxModel
 
 __all__ = [
     "simulate_arx",
+    "simulate_compare",
     "predict_arx",
     "fit_percent",
     "ResidualTest",
@@ -81,6 +82,56 @@ def simulate_arx(model: ArxModel, u, *, y_init=None) -> np.ndarray:
         zi = lfiltic([1.0], model.A_poly, y_init[:na][::-1])
         out[na:] = lfilter([1.0], model.A_poly, x[na:], zi=zi)[0]
     return out
+
+
+def simulate_compare(model: ArxModel, u, y) -> np.ndarray:
+    """Free-run output of ``model`` driven by ``u`` from the initial conditions that fit ``y`` best.
+
+    What a simulation fit compares (MATLAB ``compare``, ``InitialCondition = 'e'``): the initial
+    state is estimated by least squares over the whole record. Initial conditions taken from
+    the first ``na`` noisy samples (``simulate_arx(..., y_init=y)``) excite the slow and lightly
+    damped modes of an oversampled model far above the sensor noise: on a 200 Hz conveyor
+    recording with 1 % sensor noise they turn an 81 % fit into -25 %.
+
+    The free response of ``1/A`` to an initial state equals its response to an input ``d`` that
+    is non-zero on the first ``na`` samples only, so ``y_sim = y_forced + Σ_j d_j h(k − j)``
+    with ``h`` the impulse response of ``1/A``; ``d`` solves the ``na × na`` normal equations.
+    A model whose impulse response overflows (unstable) falls back to the measured initial
+    conditions.
+
+    Parameters
+    ----------
+    model : ArxModel
+    u, y : ndarray, shape (N,)
+        Input and measured output (same units and operating point as the fit).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    na, n = model.na, y.size
+    forced = simulate_arx(model, u)
+    if na == 0 or n <= na:
+        return forced
+    with np.errstate(over="ignore", invalid="ignore"):
+        imp = np.zeros(n)
+        imp[0] = 1.0
+        h = lfilter([1.0], model.A_poly, imp)
+        if not (np.all(np.isfinite(h)) and np.all(np.isfinite(forced))):
+            return simulate_arx(model, u, y_init=y)
+        r = y - forced
+        c = np.array([np.dot(r[j:], h[: n - j]) for j in range(na)])
+        G = np.empty((na, na))
+        for i in range(na):
+            for j in range(i, na):
+                G[i, j] = G[j, i] = np.dot(h[j - i: n - i], h[: n - j])
+        d = np.linalg.lstsq(G, c, rcond=1e-12)[0]
+        x = np.zeros(n)
+        x[:na] = d
+        out = forced + lfilter([1.0], model.A_poly, x)
+    return out if np.all(np.isfinite(out)) else simulate_arx(model, u, y_init=y)
 
 
 def predict_arx(model: ArxModel, u, y, *, steps: int = 1) -> np.ndarray:
@@ -238,7 +289,7 @@ def validate_model(model: ArxModel, u, y, *, steps: int = PREDICTION_STEPS) -> V
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     start = max(model.na, model.nk + model.nb - 1)
-    ysim = simulate_arx(model, u, y_init=y)
+    ysim = simulate_compare(model, u, y)
     ypred = predict_arx(model, u, y, steps=steps)
     e1 = y - predict_arx(model, u, y, steps=1)
     start_k = start + steps - 1

@@ -12,6 +12,7 @@ from identification.validation import (
     predict_arx,
     residual_tests,
     simulate_arx,
+    simulate_compare,
     validate_model,
 )
 
@@ -63,6 +64,42 @@ def test_simulation_equals_difference_equation():
     for k in range(2, 50):
         ref.append(0.2 + 0.5 * u[k - 1] + 0.3 * u[k - 2] + 1.5 * ref[k - 1] - 0.7 * ref[k - 2])
     assert_allclose(ys, ref, rtol=1e-12)
+
+
+def test_compare_recovers_an_unknown_initial_state_exactly():
+    # reference: the difference equation run from initial outputs the function is not given;
+    # noise-free data, so the least-squares initial state reproduces y to rounding
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(200)
+    y0 = np.array([2.0, -1.5])
+    ref = list(y0)
+    for k in range(2, 200):
+        ref.append(0.2 + 0.5 * u[k - 1] + 0.3 * u[k - 2] + 1.5 * ref[k - 1] - 0.7 * ref[k - 2])
+    assert_allclose(simulate_compare(MODEL, u, np.array(ref)), ref, rtol=1e-9, atol=1e-9)
+
+
+def test_compare_is_not_thrown_off_by_noisy_first_samples():
+    # an oversampled lightly damped plant (poles 0.94 +- 0.14j, 0.977: the 200 Hz conveyor of
+    # data/families) with 1 % white sensor noise, at rest before the record: the known truth
+    # simulated from rest fits the noisy output to the noise level; the measured-first-samples
+    # start excites the slow modes, the estimated start does not
+    a = np.array([-2.86163548801, 2.75023278912, -0.888049963183])
+    b = np.array([2.25668650877e-05, 8.75283394746e-05, 2.12658976291e-05])
+    m = ArxModel(a=a, b=b, na=3, nb=3, nk=1, dt=0.005)
+    rng = np.random.default_rng(4)
+    u = np.repeat(rng.choice([-3.0, 3.0], 150), 20)
+    clean = simulate_arx(m, u)
+    y = clean + 0.01 * np.ptp(clean) * rng.standard_normal(u.size)
+    from_rest = fit_percent(y, clean)
+    assert fit_percent(y, simulate_compare(m, u, y)) >= from_rest - 0.5
+    assert fit_percent(y, simulate_arx(m, u, y_init=y)) < from_rest - 10.0
+
+
+def test_compare_falls_back_to_measured_start_for_a_diverging_model():
+    m = ArxModel(a=np.array([-2.5]), b=np.array([1.0]), na=1, nb=1, nk=1, dt=1.0)
+    u = np.zeros(2000)
+    y = np.ones(2000)
+    assert_allclose(simulate_compare(m, u, y)[:3], simulate_arx(m, u, y_init=y)[:3])
 
 
 def test_fit_percent_closed_forms():
