@@ -122,6 +122,9 @@ def _add_column_options(p):
                    help="output column name (default: y)")
     p.add_argument("--dt", type=_positive("a sample time", "seconds", 1e-9, 1e6), default=None,
                    help="sample time in seconds when the files have no time column")
+    p.add_argument("--reference-col", default=None, type=_name("a column name"), metavar="NAME",
+                   help="column of the recorded reference (set point or dither) of closed-loop "
+                        "recordings, for the two-stage estimator (default: none)")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -273,7 +276,8 @@ def _cmd_identify(args) -> int:
                 args.recordings,
                 validation=args.validation or None,
                 columns=dict(time_col=args.time_col, input_col=args.input_col,
-                             output_col=args.output_col, dt=args.dt),
+                             output_col=args.output_col, dt=args.dt,
+                             reference_col=args.reference_col),
                 orders=(args.na, args.nb, args.nk),
                 options=dict(operating_point=args.operating_point, criterion=args.criterion,
                              estimator=args.estimator,

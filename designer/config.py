@@ -47,6 +47,9 @@ REFERENCE: list[tuple[str, str, Any, str, str]] = [
     ("columns.input", "str", "u", "", "input (actuator) column name"),
     ("columns.output", "str", "y", "", "output (sensor) column name"),
     ("columns.dt", "float", None, ">0", "sample time in s when the files have no time column"),
+    ("columns.reference", "str", None, "",
+     "column of the recorded reference (set point or dither) of closed-loop recordings, read "
+     "from every estimation recording for the two-stage estimator (default: none)"),
     ("units.input", "str", "", "", "unit of the actuator command (label only, e.g. V or %)"),
     ("units.output", "str", "", "", "unit of the measured output (label only, e.g. deg or degC)"),
     ("identification.na", "int", None, "0..30", "fixed ARX output lags (give na, nb, nk or none)"),

@@ -170,7 +170,8 @@ def _identify(cfg: DesignConfig):
         validation=[e.validation for e in entries] if all(with_val) else None,
         names=[e.name for e in entries],
         columns=dict(time_col=cfg.get("columns.time"), input_col=cfg.get("columns.input"),
-                     output_col=cfg.get("columns.output"), dt=cfg.get("columns.dt")),
+                     output_col=cfg.get("columns.output"), dt=cfg.get("columns.dt"),
+                     reference_col=cfg.get("columns.reference")),
         orders=tuple(cfg.get(f"identification.{k}") for k in ("na", "nb", "nk")),
         options={k: cfg.get(f"identification.{k}") for k in
                  ("operating_point", "estimator", "criterion", "na_max", "nb_max", "nk_max",

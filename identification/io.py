@@ -34,9 +34,12 @@ def identify_recordings(
     every recording's length and the work budget, before any fit, so a bad input fails fast and
     nothing is half-done. ``columns`` holds ``time_col``, ``input_col``, ``output_col``, ``dt``
     for :func:`~identification.recording.load_recording`, and optionally ``reference_col``: the
-    column of a recorded reference (set point or dither of a closed-loop experiment), read from
-    every recording (and validation recording) for the closed-loop estimators; ``options`` the
-    keyword options of :func:`~identification.identify.identify`.
+    column of a recorded reference (set point or dither of a closed-loop experiment), read with
+    u and y from every estimation recording (one pass per file) for the closed-loop estimators
+    (``two_stage``); a recording with a reference cannot be resampled to a common rate and is
+    refused. The validation recordings' reference is not read (the held-out scores use u and y
+    only), so they need not carry the column. ``options`` the keyword options of
+    :func:`~identification.identify.identify`.
 
     The estimator (``options["estimator"]``, default ``"auto"``) is chosen once for all
     recordings (:func:`~identification.estimators.choose_estimator`: feedback test, structure
@@ -66,22 +69,18 @@ def identify_recordings(
     if any(fixed) and not all(fixed):
         raise ConfigError("identification.na/nb/nk: give all three to fix the ARX structure, or none "
                           "of them")
-    recs = [load_recording(p, **columns) for p in paths]
+    # each file read once: time, u, y and the reference together
+    recs = [load_recording(p, **columns, reference_col=reference_col) for p in paths]
     labels = list(names) if names is not None else [r.name for r in recs]
     dupes = sorted({n for n in labels if labels.count(n) > 1})
     if dupes:
         raise ConfigError(f"recordings must have distinct names, got {', '.join(map(repr, dupes))} twice")
+    # the validation recordings' reference is not read: the held-out scores use u and y only
     vals = [load_recording(p, **columns) for p in validation] if validation else [None] * len(recs)
-    refs = None
-    if reference_col is not None:  # the reference read as the "output" of the same file and rows
-        refs = [load_recording(p, **{**columns, "output_col": reference_col}).y for p in paths]
-    recs, vals = check_recordings(recs, vals)  # one sample time, columns the right way round
-    if refs is not None:
-        for r, ref in zip(recs, refs, strict=True):
-            if ref.size != r.n_samples:
-                raise ConfigError(f"{r.label}: the reference column {reference_col!r} cannot be used on a "
-                                  "recording resampled to the common sample time; record every "
-                                  "payload at the same rate")
+    # one sample time (a recording with a reference is refused rather than resampled), columns
+    # the right way round
+    recs, vals = check_recordings(recs, vals)
+    refs = None if reference_col is None else [r.reference for r in recs]
     method = options.get("operating_point") or "offset"
     ops = [estimate_operating_point(_t(r, method), r.u, r.y, method=method) for r in recs]
     offset = ops[0].estimates_offset

@@ -74,7 +74,12 @@ class Recording:
     sha256 : str or None
         Hex digest of the source file's bytes (provenance).
     columns : dict
-        Column names used (``input``, ``output``, ``time``) and time-column facts.
+        Column names used (``input``, ``output``, ``time``, ``reference``) and time-column
+        facts.
+    reference : ndarray, shape (N,), or None
+        Recorded reference (set point or dither of a closed-loop experiment, in its own units,
+        e.g. the output's), read from the same rows as ``u`` and ``y``; None when no reference
+        column was asked for.
     """
 
     name: str
@@ -85,6 +90,7 @@ class Recording:
     path: str | None = None
     sha256: str | None = None
     columns: dict = field(default_factory=dict)
+    reference: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -500,6 +506,7 @@ def load_recording(
     output_col: str = "y",
     dt: float | None = None,
     name: str | None = None,
+    reference_col: str | None = None,
 ) -> Recording:
     """Read one input/output recording and check that it is usable.
 
@@ -516,6 +523,10 @@ def load_recording(
         present they must agree within :data:`JITTER_TOL`.
     name : str, optional
         Label of the recording; defaults to the file stem.
+    reference_col : str, optional
+        Column of a recorded reference (set point or dither of a closed-loop experiment), read
+        in the same pass as the input and output and checked like them
+        (:attr:`Recording.reference`); a missing column is refused like a missing input.
 
     Returns
     -------
@@ -535,6 +546,12 @@ def load_recording(
                                and np.isfinite(dt) and dt > 0):
         raise RecordingError(f"{label}: --dt must be a finite number of seconds > 0, got {dt!r}")
     wanted = [input_col, output_col]
+    if reference_col is not None:
+        if reference_col in wanted or reference_col == time_col:
+            raise RecordingError(f"{label}: reference column {reference_col!r} is also the "
+                                 f"{'time' if reference_col == time_col else 'input or output'} "
+                                 "column; expected the column of the recorded set point or dither")
+        wanted.append(reference_col)
     suffix = path.suffix.lower()
     if suffix == ".mat":
         cols = _read_mat(path, label, wanted, time_col)
@@ -557,6 +574,10 @@ def load_recording(
     if u.size < MIN_SAMPLES:
         raise RecordingError(f"{label}: only {u.size} samples, at least {MIN_SAMPLES} needed")
     columns = {"input": input_col, "output": output_col}
+    reference = None
+    if reference_col is not None:
+        reference = _check_values(cols[reference_col].values, reference_col, label)
+        columns["reference"] = reference_col
     if time_col in cols:
         tcol = cols[time_col]
         t = _check_values(tcol.values, time_col, label)
@@ -588,6 +609,7 @@ def load_recording(
         path=str(path),
         sha256=digest,
         columns=columns,
+        reference=reference,
     )
 
 
@@ -610,17 +632,25 @@ def _array_column(raw, name: str, label: str) -> np.ndarray:
     return _check_values(np.array(arr, dtype=float), name, label)
 
 
-def recording_from_arrays(u, y, *, dt: float, name: str = "arrays", t0: float = 0.0) -> Recording:
-    """Wrap in-memory arrays as a :class:`Recording` with the same checks as files."""
+def recording_from_arrays(u, y, *, dt: float, name: str = "arrays", t0: float = 0.0,
+                          reference=None) -> Recording:
+    """Wrap in-memory arrays as a :class:`Recording` with the same checks as files
+    (``reference``, shape (N,), optional: a recorded set point or dither)."""
     label = f"recording '{name}'"
     u = _array_column(u, "u", label)
     y = _array_column(y, "y", label)
     if u.shape != y.shape:
         raise RecordingError(f"{label}: input has {u.size} samples, output {y.size}; expected equal "
                              "lengths")
+    if reference is not None:
+        reference = _array_column(reference, "reference", label)
+        if reference.shape != u.shape:
+            raise RecordingError(f"{label}: reference has {reference.size} samples, input {u.size}; "
+                                 "expected equal lengths")
     if isinstance(dt, bool) or not (np.isfinite(dt) and dt > 0):
         raise RecordingError(f"{label}: sample time must be a finite number > 0 s, got {dt!r}")
-    return Recording(name=name, u=u, y=y, dt=float(dt), t0=t0)
+    return Recording(name=name, u=u, y=y, dt=float(dt), t0=t0, reference=reference,
+                     columns={} if reference is None else {"reference": "reference"})
 
 
 
@@ -759,7 +789,8 @@ def common_sample_time(recordings):
     Raises
     ------
     RecordingError
-        Sample times without a clean common rate.
+        Sample times without a clean common rate, or a recording to resample that carries a
+        reference column (:attr:`Recording.reference`).
     """
     import warnings
 
@@ -779,6 +810,11 @@ def common_sample_time(recordings):
         if r is None or abs(r.dt - slow.dt) <= JITTER_TOL * slow.dt:
             out.append(r)
             continue
+        if r.reference is not None:  # the reference is not resampled with u and y
+            raise RecordingError(
+                f"{r.label}: the reference column {r.columns.get('reference', 'reference')!r} cannot be "
+                f"used on a recording resampled to the common sample time (dt = {r.dt:.6g} s, common "
+                f"{slow.dt:.6g} s of {slow.label}); record every payload at the same rate")
         pq = _rational(slow.dt / r.dt)
         if pq is None:
             raise RecordingError(
