@@ -155,6 +155,12 @@ def models_document(models: Sequence[IdentifiedModel], *, uncertainty: Sequence 
     of the reduced control models) is written as ``models[i].uncertainty``; by default each
     model's own bound (the identified model as the control model: covariance and
     non-parametric terms only).
+
+    ``models[i].delay_interval`` is the interval of input delays (ARX ``nk``, samples) that the
+    model's recording supports, :func:`~identification.delay.delay_interval` (``nk_low``,
+    ``nk_high``, ``method``, ``rule``, ``loss_argmin``; the same scan that bounds the order
+    search), beside the delay the model uses (``models[i].arx.nk``); None when the recording
+    is too short to scan.
     """
     from importlib.metadata import PackageNotFoundError, version
 
@@ -168,8 +174,15 @@ def models_document(models: Sequence[IdentifiedModel], *, uncertainty: Sequence 
     if len(bounds) != len(models):
         raise DimensionError(f"models document: {len(bounds)} uncertainty bound(s) for {len(models)} "
                              "model(s)")
+    from .delay import delay_interval
+
+    def interval(m):
+        r = m.recording
+        est = delay_interval(r.u, r.y, dt=r.dt)
+        return None if est is None else est.to_dict()
+
     doc = {"tool": {"name": TOOL_NAME, "version": tool_version},
-           "models": [{**m.to_dict(), "uncertainty": b.to_dict()}
+           "models": [{**m.to_dict(), "uncertainty": b.to_dict(), "delay_interval": interval(m)}
                       for m, b in zip(models, bounds, strict=True)]}
     joints = [m.joint for m in models if m.joint is not None]
     if joints:

@@ -955,6 +955,79 @@ def _order_table(osel: Mapping) -> Html:
     return out
 
 
+def _estimator_rows(m: Mapping) -> list[list[Any]]:
+    """Rows of the chosen estimator and its reason (``models[i].estimator``) and of the
+    feedback test (``models[i].closed_loop``); none for a models.json without them."""
+    rows: list[list[Any]] = []
+    est = d(m.get("estimator"))
+    if est:
+        method = text(est.get("method")) or "—"
+        req = text(est.get("requested"))
+        rows.append(["estimator", method + (f" (requested: {req})" if req else "")])
+        if est.get("reason") is not None:
+            rows.append(["why this estimator", text(est.get("reason"))])
+    cl = d(m.get("closed_loop"))
+    if cl:
+        det = cl.get("detected")
+        desc = "yes" if det is True else "no" if det is False else "—"
+        ev = d(cl.get("evidence"))
+        if ev:
+            ref = ev.get("reference_given")
+            desc += (f" (largest |correlation| of the residual with later inputs "
+                     f"{_fnum(ev.get('max_abs_correlation'), 3)} at lag {_fnum(ev.get('at_lag'))}, 99 % "
+                     f"bound {_fnum(ev.get('bound'), 3)}, {_fnum(ev.get('lags_outside'))} lag(s) outside"
+                     + ("" if ref is None else f"; reference column {'given' if ref else 'not given'}")
+                     + ")")
+        rows.append(["feedback detected (closed loop)", desc])
+        if cl.get("method") is not None:
+            rows.append(["closed-loop handling", text(cl.get("method"))])
+    return rows
+
+
+def _dead_time(nk: Any, dt: Any) -> str:
+    """Seconds of dead time of an ARX delay ``nk`` (``max(nk − 1, 0)`` samples, the runtime's
+    timing: y[k] read before u[k] acts)."""
+    k, h = num(nk), num(dt)
+    return "—" if k is None or h is None else _fnum(max(k - 1.0, 0.0) * h)
+
+
+def _delay_rows(m: Mapping) -> list[list[Any]]:
+    """The delay used (``arx.nk``, ``delay_samples``, ``dead_time_s``) and the interval the data
+    support (``models[i].delay_interval``) when stored."""
+    rows: list[list[Any]] = []
+    if m.get("delay_samples") is not None or m.get("dead_time_s") is not None:
+        rows.append(["dead time", f"{_fnum(m.get('delay_samples'))} sample(s), "
+                                  f"{_fnum(m.get('dead_time_s'))} s"])
+    di = d(m.get("delay_interval"))
+    if di:
+        dt = m.get("dt")
+        used = d(m.get("arx")).get("nk")
+        rows.append(["delay interval the data support",
+                     f"nk = {_fnum(di.get('nk_low'))} … {_fnum(di.get('nk_high'))} "
+                     f"({_dead_time(di.get('nk_low'), dt)} … {_dead_time(di.get('nk_high'), dt)} s of "
+                     f"dead time; {text(di.get('method')) or '—'}); used: nk = {_fnum(used)}"])
+        if di.get("rule") is not None:
+            rows.append(["delay interval rule", text(di.get("rule"))])
+    return rows
+
+
+def _candidates_table(m: Mapping) -> Html | None:
+    """The estimators compared on held-out data, the chosen one marked."""
+    est = d(m.get("estimator"))
+    cands = [d(c) for c in l(est.get("candidates"))[:20]]
+    if not cands:
+        return None
+    chosen = text(est.get("method"))
+    rows = [[Html("<b>✓</b>") if text(c.get("method")) == chosen else "", text(c.get("method")),
+             c.get("na"), c.get("nb"), c.get("nk"), _fixed(c.get("simulation_percent")),
+             _ok(c.get("whiteness_ok")), _ok(c.get("cross_ok")), text(c.get("error")) or "—"]
+            for c in cands]
+    holdout = text(est.get("holdout"))
+    return _table(["chosen", "estimator", "na", "nb", "nk", "held-out simulation fit [%]",
+                   "residuals white", "independent of the input", "error"], rows,
+                  caption="Estimator candidates" + (f" (held out: {holdout})" if holdout else ""))
+
+
 def _section_identification(art: Mapping, figs: _Figures) -> Html:
     models = _models(art)
     if not models:
@@ -980,9 +1053,8 @@ def _section_identification(art: Mapping, figs: _Figures) -> Html:
             [f"{_fnum(fit.get('prediction_steps'))}-step prediction fit [%]",
              fit.get("prediction_percent")],
         ]
-        if m.get("delay_samples") is not None or m.get("dead_time_s") is not None:
-            rows.append(["dead time", f"{_fnum(m.get('delay_samples'))} sample(s), "
-                                      f"{_fnum(m.get('dead_time_s'))} s"])
+        rows += _delay_rows(m)
+        rows += _estimator_rows(m)
         if rng:
             rows.append(["recorded ranges", f"u in [{_fnum(rng.get('u_min'))}, "
                                             f"{_fnum(rng.get('u_max'))}], y in "
@@ -991,6 +1063,9 @@ def _section_identification(art: Mapping, figs: _Figures) -> Html:
         if m.get("noise_std") is not None:
             rows.append(["output noise std", m.get("noise_std")])
         parts.append(_table(["quantity", "value"], rows, cls="kv"))
+        cands = _candidates_table(m)
+        if cands is not None:
+            parts.append(cands)
         osel = m.get("order_selection")
         if isinstance(osel, Mapping):
             parts.append(_order_table(osel))

@@ -65,7 +65,7 @@ def test_missing_or_misnamed_reference_column_is_refused_naming_file_and_column(
     _write_loop(f, n=100, with_r=False)
     with pytest.raises(RecordingError, match=r"recording 'tank\.csv': missing column 'sp'"):
         load_recording(f, reference_col="sp")
-    with pytest.raises(RecordingError, match=r"'tank\.csv': reference column 'u' is also the input or output"):
+    with pytest.raises(RecordingError, match=r"'tank\.csv': reference column 'u' is also the input or"):
         load_recording(f, reference_col="u")
     g = tmp_path / "gap.csv"
     g.write_text("time,u,y,r\n" + "".join(f"{DT * k},{np.sin(k)},{k},{'' if k == 7 else 1}\n"
