@@ -443,9 +443,15 @@ def test_white_sensor_noise_would_make_least_squares_meaningless(family, name, s
 def test_config_holds_only_what_a_user_gives(family):
     folder = FAMILIES / family
     cfg = tomllib.loads((folder / "config.toml").read_text(encoding="utf-8"))
-    assert set(cfg) == {"recordings", "controller", "units"}
     truth = load_family(family)
     any_p = next(iter(truth.values()))
+    # a logged set point (closed-loop recordings) is named, as its user knows the log's columns
+    logged = any_p.raw.get("recording_loop", {}).get("logged_columns", [])
+    if "r" in logged:
+        assert set(cfg) == {"recordings", "controller", "units", "columns"}
+        assert cfg["columns"] == {"reference": "r"}
+    else:
+        assert set(cfg) == {"recordings", "controller", "units"}
     assert cfg["units"] == {"input": any_p.units["input"], "output": any_p.units["output"]}
     assert set(cfg["controller"]) == {"dt", "u_min", "u_max"}
     assert (cfg["controller"]["u_min"], cfg["controller"]["u_max"]) == (any_p.u_min, any_p.u_max)
