@@ -8,7 +8,8 @@ acting from ``onset`` on):
   the run ends outside it); ``band = max(2 % of the scale, 5 x the noise floor)``, the noise
   floor being the error's standard deviation over the quiet start (sensor noise only), the
   scale the disturbance amplitude (output steps, set-point steps) or the peak error (load steps);
-  the validation suite takes it, and the overshoot, from the noise-free run of the same step
+  the validation suite takes it, the overshoot, the final error and the oscillation test (with
+  their band) from the noise-free run of the same step
   (:data:`designer.simulation.scenarios.NOISE_FREE_KEYS`);
 * ``final_error`` — ``|mean e|`` over the final 10 % of the run (the offset);
 * ``peak_error`` — largest ``|e|`` after the onset (sine: over the last period);

@@ -130,9 +130,12 @@ def _decimated(x, n_max=MAX_TRACE_POINTS):
 
 
 #: Metrics of a step taken from the noise-free run: they describe the deterministic response
-#: (a single noise sample outside the band must not count as "not settled"); the noise is judged
-#: by ``noise_gain`` / the loop's noise-to-control gain.
-NOISE_FREE_KEYS = ("settling_time_s", "overshoot_percent")
+#: (a single noise sample outside the band must not count as "not settled", the noise a loop
+#: passes to the output is neither an offset nor a limit cycle); the noise is judged by
+#: ``noise_gain`` / the loop's noise-to-control gain. With 1 % sensor noise on the conveyor family
+#: the noisy run's final-window mean and peak-to-peak failed a certified design on 13 plants.
+NOISE_FREE_KEYS = ("settling_time_s", "overshoot_percent", "final_error", "oscillation", "oscillation_ptp",
+                   "band")
 
 
 def _rows(sc: Scenario, resp, u_min: float, u_max: float, clean=None) -> list[dict]:

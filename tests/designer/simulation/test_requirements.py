@@ -82,3 +82,30 @@ def test_verdict_loop_level_and_worst():
     assert out["worst"]["plant"] == "v2"
     ok = verdict(rows, {"s": {"settling_time_s": 2.0}})
     assert ok["pass"] and ok["worst"]["ratio"] == pytest.approx(0.9)
+
+
+def test_step_offset_and_oscillation_are_judged_on_the_noise_free_run():
+    # reference: the exponential closed form above, settled well inside the run, with no offset
+    # and no oscillation; the noisy run of the same step carries the noise the loop passes to the
+    # output (here a slow random wander of 4 % of the step, non-decaying), which is judged by the
+    # noise gain, not as an offset or a limit cycle
+    from types import SimpleNamespace
+
+    from designer.simulation.scenarios import Scenario, _rows
+
+    rng = np.random.default_rng(1)
+    clean_e = _step_error(3.0)
+    wander = np.cumsum(rng.standard_normal(T.size))
+    wander = 0.08 * (wander - wander.mean()) / np.ptp(wander)
+    noisy_e = clean_e + np.where(T > 2.0, wander, 0.0)
+    sc = Scenario(name="s", kind="step", amplitude=2.0, duration_s=float(T[-1] + DT), onset_s=ONSET,
+                  noise_std=0.01)
+    u = np.zeros((1, T.size))
+    resp = SimpleNamespace(t=T, e=noisy_e[None], u=u)
+    clean = SimpleNamespace(t=T, e=clean_e[None], u=u)
+    noisy_only = run_metrics(T, noisy_e[None], u, kind="step", onset_s=ONSET, scale=2.0, u_min=-1, u_max=1)
+    assert noisy_only["final_error"][0] > 0.04 * 0.02  # the wander alone would read as an offset
+    (row,) = _rows(sc, resp, -1.0, 1.0, clean)
+    assert row["final_error"] < 1e-9 and not row["oscillation"]
+    assert row["band"] == pytest.approx(0.02 * 2.0)
+    assert row["settling_time_s"] == pytest.approx(math.log(50) / 3.0, abs=2 * DT)
