@@ -12,6 +12,8 @@ __version__ = "0.1.0"
 _LAZY = {
     # LMI synthesis (designer/lmi)
     "synthesize": "designer.lmi.synthesis",
+    "synthesize_polytope": "designer.lmi.synthesis",
+    "Objective": "designer.lmi.synthesis",
     "SynthesisResult": "designer.lmi.synthesis",
     "Polytope": "designer.lmi.polytope",
     "Region": "designer.lmi.regions",
@@ -33,6 +35,11 @@ _LAZY = {
     "closed_loop_metrics": "designer.simulation.metrics",
     # deployable controller
     "Controller": "designer.runtime",
+    # the whole design from a configuration (designer/config.py, designer/pipeline.py)
+    "DesignConfig": "designer.config",
+    "load_config": "designer.config",
+    "run_design": "designer.pipeline",
+    "write_design": "designer.pipeline",
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]
