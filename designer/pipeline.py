@@ -230,8 +230,14 @@ def _lmi_in_domain(cfg, models, values, domain, derived, domain_rule, prog, loop
 
     dt = values["controller.dt"]
     auto = values["lmi.domain"] == "auto"
+    first_discrete = auto and domain == "discrete"
+    # the discrete attempt before the continuous fallback: an infeasibility the solver did not
+    # prove is not diagnosed (each re-solve of a large discrete problem may take a minute: the
+    # air-heater family's 19 dead-time states spent 15 minutes there), the continuous domain is
+    # tried instead
     tuned = _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits,
-                       stop_if_unreliable=auto and domain == "discrete", data=data)
+                       stop_if_unreliable=first_discrete, data=data,
+                       diagnose="proved" if first_discrete else True)
     if not (auto and domain == "discrete" and not tuned.meets(loop_limits)):
         return domain, values, derived, tuned, domain_rule
     stopped = len(tuned.history) == 1 and _numerically_unreliable(tuned.res)
@@ -320,7 +326,7 @@ def _objective(values, poly):
     return Objective.from_spec(spec, has_h2=poly.has_h2, source="config: key 'lmi.objective'")
 
 
-def _lmi_design(models, values, domain, derived, prog, memo=None):
+def _lmi_design(models, values, domain, derived, prog, memo=None, diagnose=True):
     """State feedback (with integrator) and observer; derived regions back off when infeasible.
 
     ``memo`` (a dict shared by the tuning's attempts) remembers the back-off of a region spec,
@@ -344,7 +350,8 @@ def _lmi_design(models, values, domain, derived, prog, memo=None):
             if prefix == "lmi.region":
                 return synthesize_polytope(design_poly, region=region, objective=objective, solver=solver,
                                            progress=prog.note, key_prefix=prefix,
-                                           objective_prefix="lmi.objective", fallback=fallback)
+                                           objective_prefix="lmi.objective", fallback=fallback,
+                                           diagnose=diagnose)
             return synthesize_observer(poly, region=region, solver=solver, progress=prog.note,
                                        key_prefix=prefix, fallback=fallback)
         except ConfigError as e:  # e.g. a region whose z-plane image is empty: name the config key
@@ -452,13 +459,13 @@ def _noise_gains(section, triples, dt) -> list[float]:
     return out
 
 
-def _attempt(rho, models, values, domain, derived, prog, memo=None, data=None) -> _Tuned:
+def _attempt(rho, models, values, domain, derived, prog, memo=None, data=None, diagnose=True) -> _Tuned:
     from .analysis.margins import loop_margins
     from .control.deploy import controller_state_space
 
     dt = values["controller.dt"]
     values["polytope.rho"] = rho
-    poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog, memo)
+    poly, design_poly, res, obs = _lmi_design(models, values, domain, derived, prog, memo, diagnose)
     section = _deployed_section(poly, res, obs, values, domain)
     if section is None:
         return _Tuned(rho, poly, design_poly, res, obs, None, None, [], [], [])
@@ -473,7 +480,7 @@ def _attempt(rho, models, values, domain, derived, prog, memo=None, data=None) -
 
 
 def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
-               stop_if_unreliable=False, data=None) -> _Tuned:
+               stop_if_unreliable=False, data=None, diagnose=True) -> _Tuned:
     """LMI design, observer and deployed-loop certificate, tuned where the config leaves it open.
 
     The steps of :data:`TUNING_STEPS` (restricted to the derived knobs: ``polytope.rho``,
@@ -513,7 +520,7 @@ def _tuned_lmi(cfg, models, values, domain, derived, prog, loop_limits, *,
         if eff in seen:  # the back-offs make this step the same problem as an earlier one
             tries.append(((rho, fo, fs), seen[eff]))
             continue
-        t = _attempt(rho, models, values, domain, derived, prog, memo, data)
+        t = _attempt(rho, models, values, domain, derived, prog, memo, data, diagnose)
         seen[(rho, _effective_specs(values, memo))] = t
         tries.append(((rho, fo, fs), t))
         if stop_if_unreliable and len(tries) == 1 and _numerically_unreliable(t.res):
@@ -567,8 +574,10 @@ def _numerically_unreliable(res) -> bool:
     feasible."""
     if res.status in ("uncertified", "solver_error"):
         return True
-    hints = (res.diagnostics or {}).get("suggestions") or []
-    return res.status == "infeasible" and any("failure was numerical" in h for h in hints)
+    diag = res.diagnostics or {}
+    hints = diag.get("suggestions") or []
+    return res.status == "infeasible" and (bool(diag.get("unproved"))
+                                           or any("failure was numerical" in h for h in hints))
 
 
 def _closeness(t: _Tuned, limits: dict) -> float:

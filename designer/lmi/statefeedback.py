@@ -46,7 +46,7 @@ def synthesize_polytope(
     margin: float | None = None,
     certify_points: int = 200,
     seed: int = 0,
-    diagnose: bool = True,
+    diagnose: bool | str = True,
     fallback: str | None = "SCS",
     warnings_list=None,
     progress=None,
@@ -73,9 +73,13 @@ def synthesize_polytope(
         Strictness ε; default ``MARGIN_FACTOR · SOLVER_TOLERANCES[solver]``.
     certify_points : int
         Random convex combinations checked (≤ 300).
-    diagnose : bool
+    diagnose : bool or "proved"
         On infeasibility, locate the infeasible constraint family and suggest relaxations
         (each re-solved and feasible), naming keys under ``key_prefix`` / ``objective_prefix``.
+        ``"proved"``: only when the solver proved the request infeasible; an unproved one
+        (``infeasible_inaccurate``: the problem may be feasible but badly conditioned) is
+        reported with ``diagnostics.unproved = True`` and no re-solves (each may cost as much as
+        the synthesis; the caller has another formulation to try).
     fallback : str or None
         Solver retried (with its own tolerance and margin) when ``solver`` raises an error.
     progress : callable(str) or None
@@ -98,6 +102,7 @@ def synthesize_polytope(
     if sol.K is None or not sol.cc["ok"]:
         # no certified solution: is the request itself (region and hard bounds) infeasible?
         st = _proved_infeasible(polytope, region, objective, sol, progress)
+        proved = bool(st)
         if st:
             warns.append(f"no certified solution of the criterion; {st}")
             sol.K = sol.X = sol.cc = None
@@ -111,7 +116,11 @@ def synthesize_polytope(
         if sol.status == "infeasible_inaccurate":
             warns.append("solver status 'infeasible_inaccurate': infeasibility was not proved to full "
                          "accuracy; the problem may be feasible but badly conditioned")
-        if status == "infeasible" and diagnose:
+        if status == "infeasible" and diagnose == "proved" and not proved:
+            diag = {"unproved": True, "suggestions": [
+                "the solver did not prove the request infeasible (status "
+                f"{sol.status!r}): the failure may be numerical; diagnostics skipped"]}
+        elif status == "infeasible" and diagnose:
             base = polytope.transformed(np.diag(sol.scaling["state_scaling"]))
             diag = diagnose_infeasibility(base, region, objective, solver=sol.solver_name, margin=sol.margin,
                                           key_prefix=key_prefix, objective_prefix=objective_prefix,

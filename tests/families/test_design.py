@@ -28,7 +28,9 @@ from tests.families.truth import FAMILIES, TruePlant, load_family
 #: every vertex.
 INTERIOR = 20
 #: Families with a known truth (synthetic recordings) and the real DaISy robot-arm recording.
-WITH_TRUTH = ("servo", "thermal", "arm", "unstable")
+#: The real-rig families (README of data/families) whose design passes today are included: the
+#: conveyor (1 % white sensor noise, output-error data).
+WITH_TRUTH = ("servo", "thermal", "arm", "unstable", "conveyor")
 ALL = WITH_TRUTH + ("daisy_robot_arm",)
 
 pytestmark = pytest.mark.slow  # a full design per family (15-60 s each on 2 cores)

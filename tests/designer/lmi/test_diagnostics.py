@@ -130,3 +130,34 @@ def test_diagnostics_report_progress_for_every_solve():
 ])
 def test_round_safe_rounds_towards_the_larger_region(value, direction, expected):
     assert round_safe(value, direction) == pytest.approx(expected, rel=1e-12)
+
+
+def test_unproved_infeasibility_is_not_diagnosed_when_only_proofs_are_asked_for(monkeypatch):
+    # the solver reports infeasible_inaccurate and the feasibility re-solve proves nothing: with
+    # diagnose="proved" no diagnostic re-solve runs (counted), and the result says why; a proved
+    # infeasibility (the uncontrollable mode of test_fixed_mode_*) is still diagnosed
+    from designer.lmi import diagnostics as diag_mod
+    from designer.lmi import statefeedback as sf
+    from designer.lmi.solve import GainSolution
+
+    poly = plant_with_fixed_modes(np.array([[-0.5]]))
+    n = poly.n
+
+    def fake_solve_gain(*_a, **_k):
+        return GainSolution(status="infeasible_inaccurate", scaling={"state_scaling": [1.0] * n},
+                            margin=3e-8, solver_name="CLARABEL")
+
+    calls = []
+    monkeypatch.setattr(sf, "solve_gain", fake_solve_gain)
+    monkeypatch.setattr(diag_mod.Feasibility, "test", lambda self, *a, **k: (False, "infeasible_inaccurate"))
+    monkeypatch.setattr(sf, "diagnose_infeasibility", lambda *a, **k: calls.append(1) or {})
+    region = Region.from_spec({"alpha": 1.0})
+    res = synthesize_polytope(poly, region=region, objective=PURE, diagnose="proved")
+    assert res.status == "infeasible" and res.diagnostics["unproved"] and not calls
+    res = synthesize_polytope(poly, region=region, objective=PURE, diagnose=True)
+    assert res.status == "infeasible" and calls == [1]
+    monkeypatch.undo()
+    proved = synthesize_polytope(poly, region=Region.from_spec({"alpha": 1.0}), objective=PURE,
+                                 diagnose="proved", key_prefix="lmi.region")
+    assert proved.status == "infeasible" and "unproved" not in proved.diagnostics
+    assert proved.diagnostics["suggestions"]
