@@ -28,6 +28,18 @@ interval the data support instead, from the same scan:
 
 The delay to use is the lower end, ``nk = nk_low``: noise can only widen the interval upward,
 never add dead time to the model.
+
+Under feedback (``feedback=True``: detected, or a recorded reference)
+--------------------------------------------------------------------
+A controller that reads y(k) and sets u(k) at once makes u(k) a function of the sensor noise
+v(k): least squares then finds a strong "direct feedthrough" that is the controller's
+same-sample reaction, not the plant's (on ``data/families/level_tank`` ``t = −43`` at
+``nk = 0`` against a true nk of 4). Physical rule: a sampled plant behind a zero-order hold
+has ``nk >= 1`` (y[k] is read before u[k] acts), and under feedback the data cannot show
+otherwise (a feedthrough plant and a static controller look alike at lag 0). So ``nk = 0``
+is left out of the scan (and of the loss minimum). For an estimate that the feedback does
+not bias, :func:`closed_loop_delay_interval` scans the loss over ``nk`` of a closed-loop
+consistent model (direct prediction-error fit with the right noise model).
 """
 
 from __future__ import annotations
@@ -36,8 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["estimate_delay", "delay_interval", "delay_grid", "DelayEstimate",
-           "SCAN_ORDERS", "SIGNIFICANCE_Z", "LOSS_CHI2"]
+__all__ = ["estimate_delay", "delay_interval", "delay_grid", "closed_loop_delay_interval", "DelayEstimate",
+           "SCAN_ORDERS", "SIGNIFICANCE_Z", "LOSS_CHI2", "CLOSED_LOOP_NK_MAX"]
 
 #: (na, nb) of the scanned ARX models.
 SCAN_ORDERS = (4, 4)
@@ -47,6 +59,8 @@ SIGNIFICANCE_Z = 3.29
 #: Largest ``N ln(V(0) / V_min)`` for which nk = 0 fits as well as the best delay: the 99 %
 #: quantile of chi-square with one degree of freedom.
 LOSS_CHI2 = 6.63
+#: Largest delay scanned by :func:`closed_loop_delay_interval` (samples).
+CLOSED_LOOP_NK_MAX = 8
 
 
 @dataclass(frozen=True)
@@ -121,7 +135,8 @@ def _argmin(losses):
     return int(np.argmin(losses))
 
 
-def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30) -> DelayEstimate | None:
+def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30,
+                   feedback: bool = False) -> DelayEstimate | None:
     """The delay interval the data support and the delay to use (module docstring).
 
     Parameters
@@ -132,6 +147,8 @@ def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30) -> DelayEstimate
         Sample time, s (stored on the scanned models only).
     max_lag : int
         Largest delay scanned, samples (fewer on short records: ``N/20 − 8``).
+    feedback : bool
+        The recording is closed loop: ``nk = 0`` is not a candidate (module docstring).
 
     Returns
     -------
@@ -139,6 +156,9 @@ def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30) -> DelayEstimate
         None when no fit is possible (a record too short or an input that excites nothing).
     """
     losses, t, n_eq = _scan(u, y, dt, max_lag)
+    if feedback and losses.size > 1:
+        losses[0] = np.inf  # the controller's same-sample reaction, not a plant feedthrough
+        t[0] = np.nan
     best = _argmin(losses)
     if best is None:
         return None
@@ -158,18 +178,24 @@ def delay_interval(u, y, *, dt: float = 1.0, max_lag: int = 30) -> DelayEstimate
             f"nk = 0, 1, ...) in a fit the loss scan does not reject (N ln(V/Vmin) <= {LOSS_CHI2})"
             f"{'' if later.size else ' (none: the loss scan minimum)'}; lower end "
             + ("0: a significant direct feedthrough that fits as well as the best delay"
-               if feedthrough else "1: no direct feedthrough shown (y[k] read before u[k] acts)")
+               if feedthrough else
+               ("1: closed loop, nk = 0 not scanned (a controller reacting to y[k] at once looks like a "
+                "feedthrough; a sampled plant behind a ZOH has nk >= 1)" if feedback else
+                "1: no direct feedthrough shown (y[k] read before u[k] acts)"))
             + f"; used: nk = {low} (the smallest consistent; the loss scan minimum is {best})")
     return DelayEstimate(nk=low, nk_low=low, nk_high=high, method=method, rule=rule,
                          loss_argmin=best, t_values=tuple(float(v) for v in t))
 
 
-def delay_grid(recordings, *, limit: int = 30) -> tuple[int, int, str, list]:
+def delay_grid(recordings, *, limit: int = 30, feedback=None) -> tuple[int, int, str, list]:
     """``(nk_min, nk_max, rule, estimates)`` for the order search: ``nk_min`` the smallest lower end
     of the recordings' delay intervals (:func:`delay_interval`), ``nk_max`` two beyond the
     largest loss-scan delay, at least 3 and at least ``nk_min + 2``; ``estimates`` one
-    :class:`DelayEstimate` (or None) per recording."""
-    est = [delay_interval(r.u, r.y, dt=r.dt, max_lag=limit) for r in recordings]
+    :class:`DelayEstimate` (or None) per recording. ``feedback``: one bool per recording
+    (closed loop: ``nk = 0`` not scanned, :func:`delay_interval`)."""
+    fbs = [False] * len(recordings) if feedback is None else [bool(f) for f in feedback]
+    est = [delay_interval(r.u, r.y, dt=r.dt, max_lag=limit, feedback=f)
+           for r, f in zip(recordings, fbs, strict=True)]
     known = [e for e in est if e is not None]
     nk_min = min((e.nk_low for e in known), default=0)
     best = [e.loss_argmin for e in known]
@@ -181,3 +207,73 @@ def delay_grid(recordings, *, limit: int = 30) -> tuple[int, int, str, list]:
             f"to max(3, largest loss-scan delay + 2); per recording {shown}")
     return nk_min, nk_max, rule, est
 
+
+
+def closed_loop_delay_interval(u, y, *, dt: float, na: int, nb: int, estimate_offset: bool = True,
+                               integrating: bool = False, nk_max: int = CLOSED_LOOP_NK_MAX,
+                               losses: dict | None = None) -> DelayEstimate | None:
+    """Delay interval of a closed-loop recording from the loss of a closed-loop consistent model.
+
+    The direct prediction-error fit with the right noise model is consistent under feedback
+    (Ljung, *System Identification*, 2nd ed., sec. 13.4); under white sensor noise that is the
+    output-error model (:func:`identification.pem.fit_oe`, or
+    :func:`identification.pem.fit_integrating` for an integrating plant). It is fitted at the
+    structure ``(na, nb)`` for every ``nk = 1 … nk_max`` (``nk = 0`` is the controller's
+    same-sample reaction, module docstring); the delays whose loss the likelihood-ratio test
+    does not reject, ``N ln(V(nk) / V_min) <=`` :data:`LOSS_CHI2`, are consistent with the
+    data. The interval is their hull ``nk_low … nk_high``; the delay to use is ``nk_low``, the
+    smallest consistent one (noise must not add dead time).
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Input and output (closed loop).
+    dt : float
+        Sample time, s.
+    na, nb : int
+        Structure of ``B/F`` (na the order of F, integrator included).
+    estimate_offset, integrating : bool
+    nk_max : int
+        Largest delay scanned, samples.
+    losses : dict, optional
+        ``{nk: (loss, n_samples)}`` already computed (reused, and filled in).
+
+    Returns
+    -------
+    DelayEstimate or None
+        None when no fit succeeds.
+    """
+    from .errors import DesignerError
+    from .pem import fit_integrating, fit_oe
+
+    fit = fit_integrating if integrating else fit_oe
+    table = {} if losses is None else losses
+    for nk in range(1, int(nk_max) + 1):
+        if nk in table:
+            continue
+        try:
+            m = fit(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
+            table[nk] = (float(m.loss), int(m.n_samples))
+        except DesignerError:
+            table[nk] = (np.inf, 0)
+    nks = np.array(sorted(k for k in table if 1 <= k <= nk_max))
+    V = np.array([table[k][0] for k in nks])
+    N = np.array([table[k][1] for k in nks])
+    if not nks.size or not np.isfinite(V.min()):
+        return None
+    # per-sample losses: the fits drop slightly different start-up samples
+    v = V / np.maximum(N, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lr = np.where(np.isfinite(v), N * np.log(v / v.min()), np.inf)
+    ok = nks[lr <= LOSS_CHI2]
+    low, high = int(ok.min()), int(ok.max())
+    best = int(nks[int(np.argmin(v))])
+    shown = ", ".join(f"{k}: {x:.1f}" for k, x in zip(nks, lr, strict=True))
+    model = "integrating output-error" if integrating else "output-error"
+    rule = (f"closed loop: delays {low}..{high} consistent with the data: the nk = 1..{int(nk_max)} whose "
+            f"{model} fit ({na}, {nb}, nk) (direct PEM, consistent under feedback with white sensor noise) "
+            f"the likelihood-ratio test does not reject (N ln(V/Vmin) <= {LOSS_CHI2}; {shown}); nk = 0 "
+            "not scanned (a controller reacting to y[k] at once looks like a feedthrough; a sampled plant "
+            f"behind a ZOH has nk >= 1); used: nk = {low} (the smallest consistent; loss minimum {best})")
+    return DelayEstimate(nk=low, nk_low=low, nk_high=high, method="closed-loop output-error loss scan",
+                         rule=rule, loss_argmin=best)

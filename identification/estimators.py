@@ -79,6 +79,12 @@ REFINE_NK_MAX = 8
 UNSTABLE_RADIUS = 0.999
 #: Relative size below which the initial-condition transient of a held-out residual is over.
 TRANSIENT_RTOL = 1e-3
+#: Lag of the output increments ``y(k) − y(k − s)`` that score integrating candidates, as a
+#: fraction of the held-out record (``s = N/40``: 50 samples of a 2000-sample record; long enough
+#: that the increments rise above white sensor noise, whose increments have std ``√2 σ`` at any s).
+INCREMENT_FRACTION = 1.0 / 40.0
+#: Orders of F (integrator included) scanned for an integrating plant in closed loop.
+INTEGRATING_NA_MAX = 3
 
 
 @dataclass(frozen=True)
@@ -141,9 +147,11 @@ def _iv(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
     return fit_arx_iv(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
 
 
-def _oe(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
-    from .pem import fit_oe
+def _oe(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None, integrating=False):
+    from .pem import fit_integrating, fit_oe
 
+    if integrating:
+        return fit_integrating(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
     return fit_oe(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
 
 
@@ -154,17 +162,24 @@ def _subspace(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
                         reference=reference)
 
 
-def _bj(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
-    from .pem import fit_bj
+def _bj(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None, integrating=False):
+    from .pem import fit_bj, fit_integrating
 
+    if integrating:
+        return fit_integrating(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset, nc=1, nd=1)
     return fit_bj(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset)
 
 
-def _two_stage(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None):
+def _two_stage(u, y, *, na, nb, nk, dt, estimate_offset=False, reference=None, integrating=False):
     from .feedback import fit_two_stage
 
     return fit_two_stage(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset,
-                         reference=reference)
+                         reference=reference, integrating=integrating)
+
+
+#: Estimators whose fit takes ``integrating=True`` (F = (1 − q⁻¹) F̃,
+#: :func:`identification.pem.fit_integrating`).
+INTEGRATING_FITS = ("oe", "bj", "two_stage")
 
 
 register(Estimator("ls", _ls, "ARX least squares (the thesis's method)", "equation error (noise 1/A)",
@@ -197,6 +212,7 @@ class CandidateScore:
     whiteness_ok: bool
     cross_ok: bool
     error: str | None = None
+    increment_percent: float | None = None
 
     @property
     def consistent(self) -> bool:
@@ -206,7 +222,8 @@ class CandidateScore:
     def to_dict(self) -> dict:
         return {"method": self.method, "na": self.na, "nb": self.nb, "nk": self.nk,
                 "simulation_percent": self.simulation_percent, "whiteness_ok": self.whiteness_ok,
-                "cross_ok": self.cross_ok, "error": self.error}
+                "cross_ok": self.cross_ok, "error": self.error,
+                **({} if self.increment_percent is None else {"increment_percent": self.increment_percent})}
 
 
 def _residuals_start(model: ArxModel, n: int) -> int:
@@ -262,6 +279,71 @@ def score_model(model: ArxModel, u, y, *, method: str | None = None) -> Candidat
     cross = _within_band(t.cross_correlation[t.cross_lags >= 0], t.bound)
     return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, float(pct),
                           bool(t.autocorrelation_ok), bool(cross))
+
+
+def increment_lag(n: int) -> int:
+    """The lag ``s`` of the output increments scoring integrating candidates (:data:`INCREMENT_FRACTION`)."""
+    return max(1, int(round(n * INCREMENT_FRACTION)))
+
+
+def increment_fit(model: ArxModel, u, y) -> float:
+    """Fit % of the model's ``s``-sample output increments ``y(k) − y(k − s)`` (means removed).
+
+    An integrating model's simulation fit is ill-posed: an error of the initial level never
+    decays, and a small error of the input balance grows into a ramp. The increments of the
+    simulation (:func:`identification.validation.simulate_compare`, initial state by least
+    squares) do not see the level, and with their mean removed not the ramp either; what is
+    left is the model's dynamics over ``s`` samples (:func:`increment_lag`), compared with the
+    measured increments by :func:`~identification.validation.fit_percent`.
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    s = increment_lag(y.size)
+    k0 = max(model.na, model.nk + model.nb - 1)
+    sim = simulate_compare(model, u, y)
+    dy = (y[s:] - y[:-s])[k0:]
+    ds = (sim[s:] - sim[:-s])[k0:]
+    if dy.size < 2 or not np.all(np.isfinite(ds)):
+        return float("-inf")
+    return float(fit_percent(dy - dy.mean(), ds - ds.mean()))
+
+
+def score_integrating(model: ArxModel, u, y, *, method: str | None = None) -> CandidateScore:
+    """Held-out scores of a model of an integrating plant (:func:`choose_estimator`, closed loop).
+
+    The ranking score is :func:`increment_fit` (``increment_percent``); the simulation fit is
+    kept for the table. Residuals: least squares its equation error; a B/F model the output
+    error of the least-squares-initialized simulation (the level is then not a residual),
+    filtered by ``D/C`` when it has a noise model. The cross-correlation test uses the lags at
+    which the input leads the residual (as :func:`score_model`).
+    """
+    from scipy.signal import lfilter
+
+    from .pem import prediction_errors
+    from .validation import _within_band
+
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    k0 = max(model.na, model.nk + model.nb - 1)
+    sim = simulate_compare(model, u, y)
+    pct = fit_percent(y[k0:], sim[k0:])
+    inc = increment_fit(model, u, y)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if model.estimator in ("ls", "iv"):
+            e = prediction_errors(model, u, y)
+        else:
+            e = y - sim
+            nm = model.noise_model
+            if nm is not None:
+                e = lfilter(nm.D_poly, nm.C_poly, e)
+        ok = np.all(np.isfinite(e[k0:])) and e.size - k0 > 10
+    if not ok or not np.isfinite(inc):
+        return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, pct, False, False,
+                              "the model's residuals diverge on the held-out data", increment_percent=inc)
+    t = residual_tests(e[k0:], u[k0:])
+    cross = _within_band(t.cross_correlation[t.cross_lags >= 0], t.bound)
+    return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, float(pct),
+                          bool(t.autocorrelation_ok), bool(cross), increment_percent=float(inc))
 
 
 # ---------------------------------------------------------------------------------------
@@ -410,6 +492,8 @@ class EstimatorChoice:
     holdout: str = ""
     structure_search: StructureSearch | None = None
     closed_loop_method: str = field(default="")
+    integrating: bool = False
+    delays: tuple = ()
 
     def entry(self, i: int) -> dict:
         """``models[i].estimator`` of recording ``i``."""
@@ -419,7 +503,10 @@ class EstimatorChoice:
                 "holdout": self.holdout,
                 "candidates": [c.to_dict() for c in (self.candidates[i] if self.candidates else ())],
                 "structure_search": (None if self.structure_search is None
-                                     else self.structure_search.to_dict())}
+                                     else self.structure_search.to_dict()),
+                **({} if not self.delays else
+                   {"delay_interval": None if self.delays[i] is None else self.delays[i].to_dict()}),
+                **({"integrating": True} if self.integrating else {})}
 
     def closed_loop_entry(self, i: int) -> dict:
         """``models[i].closed_loop`` of recording ``i``."""
@@ -436,9 +523,9 @@ class EstimatorChoice:
         return {"detected": detected, "evidence": None if fb is None else fb.evidence(), "method": method}
 
 
-def _unstable_arx(datasets, proposal, offset, labels) -> str:
+def _unstable_arx(datasets, proposal, offset, labels, radii=None) -> str:
     """Names of the recordings whose least-squares ARX model at ``proposal`` is integrating or
-    unstable (:data:`UNSTABLE_RADIUS`)."""
+    unstable (:data:`UNSTABLE_RADIUS`); ``radii`` (a list) receives their largest pole moduli."""
     na, nb, nk = proposal
     bad = []
     for i, (u, y, dt) in enumerate(datasets):
@@ -446,8 +533,11 @@ def _unstable_arx(datasets, proposal, offset, labels) -> str:
             m = fit_arx(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset)
         except DesignerError:
             continue
-        if na and np.max(np.abs(np.roots(m.A_poly))) >= UNSTABLE_RADIUS:
+        rad = float(np.max(np.abs(np.roots(m.A_poly)))) if na else 0.0
+        if na and rad >= UNSTABLE_RADIUS:
             bad.append(f"'{labels[i]}'")
+            if radii is not None:
+                radii.append(rad)
     return ", ".join(bad)
 
 
@@ -513,8 +603,14 @@ def choose_estimator(
                                       reference=r, estimate_offset=estimate_offset))
         except DesignerError:
             fb.append(None)
-    closed = any(t is not None and t.detected for t in fb)
     has_ref = all(r is not None for r in refs)
+    # a recorded reference means a closed-loop experiment, detected or not
+    closed = any(t is not None and t.detected for t in fb) or has_ref
+    lab = list(labels) if labels is not None else [f"recording {i + 1}" for i in range(n)]
+    radii: list[float] = []
+    unstable = _unstable_arx(datasets, proposal, estimate_offset, lab, radii)
+    # integrating (not unstable): every such pole within the band UNSTABLE_RADIUS .. 1/UNSTABLE_RADIUS
+    integrating = bool(unstable) and max(radii) <= 1.0 / UNSTABLE_RADIUS
     if requested != AUTO:
         est = REGISTRY[requested]
         if est.needs_reference and not has_ref:
@@ -522,19 +618,27 @@ def choose_estimator(
                               "every recording (columns.reference)")
         search = None
         structure = proposal
+        integ = bool(closed and integrating and requested in INTEGRATING_FITS)
         if est.bf_structure and not fixed_structure:
-            search = refine_structure(datasets, proposal, estimate_offset=estimate_offset, na_max=na_max,
-                                      nb_max=nb_max)
+            if integ:
+                search = refine_integrating_structure(datasets, estimate_offset=estimate_offset)
+            else:
+                search = refine_structure(datasets, proposal, estimate_offset=estimate_offset, na_max=na_max,
+                                          nb_max=nb_max)
             structure = search.selected
         reason = f"configured (identification.estimator = {requested!r})"
+        if integ:
+            reason += ("; closed loop with an integrating plant: F carries the integrator (1 - q^-1) "
+                       "(identification.pem.fit_integrating)")
         if closed and not est.closed_loop:
             reason += "; feedback was detected, and this estimator is not consistent in closed loop"
         return EstimatorChoice(requested, structure, reason, requested, feedback=tuple(fb),
-                               structure_search=search)
+                               structure_search=search, integrating=integ)
     names = [e.name for e in REGISTRY.values()
              if (e.closed_loop if closed else e.open_loop) and (has_ref or not e.needs_reference)]
-    unstable = _unstable_arx(datasets, proposal, estimate_offset,
-                             list(labels) if labels is not None else [f"recording {i + 1}" for i in range(n)])
+    if unstable and closed and integrating:
+        return _choose_integrating_closed_loop(datasets, vals, refs, fb, names, proposal, estimate_offset,
+                                               fixed_structure, unstable)
     if unstable:
         # B/F estimators simulate the model and enforce a stable F: not for an unstable plant
         reason = (f"the ARX model of {unstable} is integrating or unstable (a pole of modulus "
@@ -595,12 +699,15 @@ def _fit_and_score(method, structure, fit_data, test_data, offset) -> CandidateS
         return CandidateScore(method, na, nb, nk, float("-inf"), False, False, str(exc))
 
 
-def _rank(names, table, closed) -> tuple[str, str]:
-    """The choice rule (module docstring, step 4) and its reason."""
+def _rank(names, table, closed, *, key: str = "simulation",
+          score_name: str = "held-out simulation fit") -> tuple[str, str]:
+    """The choice rule (module docstring, step 4) and its reason; ``key`` ``"increment"`` ranks by
+    :attr:`CandidateScore.increment_percent` (integrating plants)."""
     stats = {}
     for j, m in enumerate(names):
         scores = [row[j] for row in table]
-        sims = [s.simulation_percent for s in scores]
+        sims = [(s.increment_percent if s.increment_percent is not None else float("-inf"))
+                if key == "increment" else s.simulation_percent for s in scores]
         mean = float(np.mean(sims)) if all(np.isfinite(sims)) else float("-inf")
         stats[m] = (all(s.consistent for s in scores), mean, all(s.error is None for s in scores))
     usable = [m for m in names if stats[m][2]] or list(names)
@@ -620,8 +727,140 @@ def _rank(names, table, closed) -> tuple[str, str]:
             reason += f" (not so for {', '.join(others)})"
     else:
         reason = (f"{loop} data; no candidate's residuals pass both tests on every recording, so the "
-                  f"best held-out simulation fit decides")
-    reason += f"; held-out simulation fit (mean): {fits}"
+                  f"best {score_name} decides")
+    reason += f"; {score_name} (mean): {fits}"
     if chosen != max(group, key=lambda m: stats[m][1]):
         reason += f"; within {SIMULATION_TIE} points of the best, the simpler estimator is kept"
     return chosen, reason
+
+
+
+# ---------------------------------------------------------------------------------------
+# integrating plants in closed loop
+# ---------------------------------------------------------------------------------------
+def _holdout(datasets, vals, refs):
+    """``(fits, tests, description)``: the fit data ``(u, y, r, dt)`` and held-out ``(u, y)``."""
+    use_val = all(v[0] is not None for v in vals)
+    fits, tests = [], []
+    for (u, y, dt), (uv, yv), r in zip(datasets, vals, refs, strict=True):
+        if use_val:
+            fits.append((u, y, r, dt))
+            tests.append((uv, yv))
+        else:
+            (uf, yf, rf), (ut, yt, _) = _split(np.asarray(u), np.asarray(y),
+                                                None if r is None else np.asarray(r), HOLDOUT_FRACTION)
+            fits.append((uf, yf, rf, dt))
+            tests.append((ut, yt))
+    holdout = ("the validation recordings" if use_val else
+               f"the last {HOLDOUT_FRACTION:.0%} of each recording (the candidates fitted on the rest)")
+    return fits, tests, holdout
+
+
+def _integrating_bic(u, y, na, nb, nk, dt, offset, losses=None) -> float:
+    """BIC ``N ln(V/N) + p ln N`` of the integrating output-error fit (inf on failure); the
+    loss is recorded in ``losses[(na, nb, nk)]``."""
+    from .pem import fit_integrating
+
+    try:
+        m = fit_integrating(u, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=offset, max_nfev=SCORING_NFEV)
+    except DesignerError:
+        return np.inf
+    N, V = m.n_samples, m.loss
+    if losses is not None:
+        losses[(na, nb, nk)] = (float(V), int(N))
+    if not (np.isfinite(V) and V > 0 and N > 0):
+        return np.inf
+    p = (na - 1) + nb + int(offset) + 1
+    return float(N * np.log(V / N) + p * np.log(N))
+
+
+def refine_integrating_structure(datasets: Sequence[tuple], *, estimate_offset: bool = False,
+                                 losses: dict | None = None) -> StructureSearch:
+    """A small integrating B/F structure for closed-loop data of an integrating plant.
+
+    Scored on the first recording (the structure is common; bounded cost): ``nb = na`` for
+    ``na = 1 …`` :data:`INTEGRATING_NA_MAX` (F includes the integrator) and ``nk = 1 …``
+    :data:`REFINE_NK_MAX` (``nk = 0`` is the controller's same-sample reaction under feedback,
+    :mod:`identification.delay`), each by the BIC of its integrating output-error fit
+    (:func:`identification.pem.fit_integrating`: direct PEM, consistent under feedback with white
+    sensor noise). Chosen by :func:`_smallest_delay`. Cost: ``3 × 8`` short fits.
+    """
+    u, y, dt = datasets[0][:3]
+    table = [((na, na, nk), _integrating_bic(u, y, na, na, nk, dt, estimate_offset, losses))
+             for na in range(1, INTEGRATING_NA_MAX + 1) for nk in range(1, REFINE_NK_MAX + 1)]
+    finite = [t for t in table if np.isfinite(t[1])]
+    sel = _smallest_delay(finite) if finite else (2, 2, 1)
+    return StructureSearch(selected=sel, proposal=sel, table=tuple(table))
+
+
+def _choose_integrating_closed_loop(datasets, vals, refs, fb, names, proposal, offset, fixed_structure,
+                                    unstable) -> EstimatorChoice:
+    """The automatic choice for closed-loop recordings of an integrating plant.
+
+    Candidates: the closed-loop estimators (``names``), the B/F ones with the integrator in F
+    (:data:`INTEGRATING_FITS`), least squares at the order search's structure. Structure of the
+    B/F ones: :func:`refine_integrating_structure` (unless fixed), then per recording the delay
+    interval of :func:`identification.delay.closed_loop_delay_interval` at that (na, nb); the
+    delay used is the smallest one inside every recording's interval (the largest lower end),
+    or the structure search's when the intervals do not overlap. Scores on held-out data:
+    :func:`score_integrating`, ranked by the increment fit (:func:`increment_fit`) with the
+    rule of :func:`_rank`.
+    """
+    from .delay import closed_loop_delay_interval
+
+    fits, tests, holdout = _holdout(datasets, vals, refs)
+    losses: dict = {}
+    search = None
+    if fixed_structure:
+        bf = proposal
+    else:
+        search = refine_integrating_structure([(u, y, dt) for u, y, _, dt in fits], estimate_offset=offset,
+                                              losses=losses)
+        bf = search.selected
+    na, nb, nk_bic = bf
+    delays = []
+    for i, (u, y, dt) in enumerate(datasets):
+        # the first recording's structure scan reused when it ran on the same data
+        known = ({k[2]: v for k, v in losses.items() if k[:2] == (na, nb)}
+                 if (i == 0 and fits[0][0] is u) else None)
+        delays.append(closed_loop_delay_interval(u, y, dt=dt, na=na, nb=nb, estimate_offset=offset,
+                                                 integrating=True, losses=known))
+    known = [d for d in delays if d is not None]
+    delay_note = ""
+    if not fixed_structure and known:
+        lo, hi = max(d.nk_low for d in known), min(d.nk_high for d in known)
+        if lo <= hi:
+            bf = (na, nb, lo)
+            delay_note = (f"nk = {lo}: the smallest delay inside every recording's closed-loop delay "
+                          f"interval ({', '.join(f'{d.nk_low}..{d.nk_high}' for d in known)})")
+        else:
+            delay_note = (f"nk = {nk_bic} (structure search): the recordings' closed-loop delay intervals "
+                          f"({', '.join(f'{d.nk_low}..{d.nk_high}' for d in known)}) do not overlap")
+    structures = {m: (bf if REGISTRY[m].bf_structure else proposal) for m in names}
+    table = []
+    for f, t in zip(fits, tests, strict=True):
+        u, y, r, dt = f
+        row = []
+        for m in names:
+            s_na, s_nb, s_nk = structures[m]
+            kw = {"integrating": True} if m in INTEGRATING_FITS else {}
+            try:
+                model = REGISTRY[m].fit(u, y, na=s_na, nb=s_nb, nk=s_nk, dt=dt,
+                                        estimate_offset=offset, reference=r, **kw)
+                row.append(score_integrating(model, *t, method=m))
+            except DesignerError as exc:
+                row.append(CandidateScore(m, s_na, s_nb, s_nk, float("-inf"), False, False, str(exc)))
+        table.append(row)
+    lag = increment_lag(tests[0][1].size)
+    method, reason = _rank(names, table, True, key="increment",
+                           score_name=f"held-out fit of the {lag}-sample output increments")
+    reason = (f"the ARX model of {unstable} is integrating (a pole of modulus >= {UNSTABLE_RADIUS}), "
+              "recorded in closed loop: the candidates are the closed-loop estimators, the B/F ones with "
+              "the integrator fixed in F; an integrating model's simulation fit is ill-posed (the initial "
+              "level never decays, an input imbalance ramps), so they are scored by the fit of the "
+              f"{lag}-sample increments y(k) - y(k-{lag}) of the simulation (means removed) on the held-out "
+              "data; " + reason + (f"; {delay_note}" if delay_note else ""))
+    return EstimatorChoice(method, structures[method], reason, AUTO,
+                           candidates=tuple(tuple(r) for r in table), feedback=tuple(fb), holdout=holdout,
+                           structure_search=search,
+                           integrating=method in INTEGRATING_FITS, delays=tuple(delays))

@@ -136,7 +136,7 @@ def detect_feedback(u, y, *, dt: float = 1.0, nk: int = 1, reference=None,
 
 
 def fit_two_stage(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset: bool = False,
-                  reference=None, label: str = "data") -> ArxModel:
+                  reference=None, label: str = "data", integrating: bool = False) -> ArxModel:
     """Two-stage closed-loop estimate of ``B/F`` with the reference as instrument.
 
     Parameters
@@ -152,6 +152,8 @@ def fit_two_stage(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset
     reference : array_like, shape (N,)
         The recorded reference (set point or dither): required.
     label : str
+    integrating : bool
+        Stage 2 with an integrator in F (:func:`identification.pem.fit_integrating`).
 
     Returns
     -------
@@ -165,7 +167,7 @@ def fit_two_stage(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset
     IdentificationError
         No reference, or the reference does not excite the input.
     """
-    from .pem import fit_oe
+    from .pem import fit_integrating, fit_oe
 
     if reference is None:
         raise IdentificationError(f"{label}: the two-stage estimator needs a reference column "
@@ -183,5 +185,6 @@ def fit_two_stage(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset
     from scipy.signal import lfilter
 
     u_hat = lfilter(s1.b, [1.0], r) + s1.offset
-    model = fit_oe(u_hat, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset, label=label)
+    fit = fit_integrating if integrating else fit_oe
+    model = fit(u_hat, y, na=na, nb=nb, nk=nk, dt=dt, estimate_offset=estimate_offset, label=label)
     return replace(model, estimator="two_stage")

@@ -416,8 +416,10 @@ def _identify(recording, *, na, nb, nk, operating_point, estimator, criterion, n
         choice_index = 0
     c_na, c_nb, c_nk = choice.structure
     if choice.method != "ls" or (c_na, c_nb, c_nk) != (model.na, model.nb, model.nk):
+        # an integrating plant in closed loop: the integrator fixed in F (EstimatorChoice.integrating)
+        kw = {"integrating": True} if getattr(choice, "integrating", False) else {}
         model = REGISTRY[choice.method].fit(u, y, na=c_na, nb=c_nb, nk=c_nk, dt=recording.dt,
-                                            estimate_offset=offset, reference=reference)
+                                            estimate_offset=offset, reference=reference, **kw)
     if search is not None:
         s_na, s_nb, s_nk = (model.na, model.nb, model.nk)
         if joint is not None:

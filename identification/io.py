@@ -88,7 +88,8 @@ def identify_recordings(
     if not all(fixed) and "nk_max" not in grid:  # derived: from the delays the data support
         from .delay import delay_grid
 
-        nk_min, grid["nk_max"], rule, _ = delay_grid(recs)
+        # closed loop (a reference, or feedback detected): nk = 0 is the controller's reaction
+        nk_min, grid["nk_max"], rule, _ = delay_grid(recs, feedback=_closed_loop(recs, reference_col))
         if nk_min <= grid["nk_max"]:
             grid["nk_min"] = nk_min
         notes_nk = f"identification.nk_min = {grid.get('nk_min', 0)}, nk_max = {grid['nk_max']}: {rule}"
@@ -140,6 +141,23 @@ def identify_recordings(
             for i, (r, v, n, s) in enumerate(zip(recs, vals, labels, searches, strict=True))]
 
 
+def _closed_loop(recs, reference_col) -> list[bool]:
+    """Per recording: closed loop (a reference column read, or feedback detected by
+    :func:`~identification.feedback.detect_feedback` with ``nk = 1``)."""
+    from .feedback import detect_feedback
+
+    out = []
+    for r in recs:
+        if reference_col is not None and getattr(r, "reference", None) is not None:
+            out.append(True)
+            continue
+        try:
+            out.append(bool(detect_feedback(r.u, r.y, dt=r.dt, nk=1).detected))
+        except DesignerError:
+            out.append(False)
+    return out
+
+
 def _named(exc, recs, labels):
     """The error with the recordings named when its message names none."""
     msg = str(exc)
@@ -177,8 +195,13 @@ def models_document(models: Sequence[IdentifiedModel], *, uncertainty: Sequence 
     from .delay import delay_interval
 
     def interval(m):
+        # the closed-loop consistent scan of the estimator choice when it made one
+        if isinstance(m.estimator, dict) and "delay_interval" in m.estimator:
+            return m.estimator["delay_interval"]
         r = m.recording
-        est = delay_interval(r.u, r.y, dt=r.dt)
+        closed = bool(isinstance(m.closed_loop, dict) and m.closed_loop.get("detected")) \
+            or getattr(r, "reference", None) is not None
+        est = delay_interval(r.u, r.y, dt=r.dt, feedback=closed)
         return None if est is None else est.to_dict()
 
     doc = {"tool": {"name": TOOL_NAME, "version": tool_version},

@@ -43,7 +43,8 @@ from .arx import (
 )
 from .errors import DesignerError, IdentificationError
 
-__all__ = ["NoiseModel", "fit_oe", "fit_bj", "prediction_errors", "predict", "PENALTY", "MAX_NFEV"]
+__all__ = ["NoiseModel", "fit_oe", "fit_bj", "fit_integrating", "prediction_errors", "predict", "PENALTY",
+           "MAX_NFEV", "INTEGRATOR"]
 
 #: Residual given to every sample at a trial point with an unstable F or C (the step is then
 #: rejected by the trust region): far above any real residual of scaled data.
@@ -315,3 +316,174 @@ def predict(model: ArxModel, u, y, *, steps: int = 1) -> np.ndarray:
         imp[0] = 1.0
         hbar = lfilter(nm.C_poly, nm.D_poly, imp)
         return y - lfilter(np.convolve(hbar, nm.D_poly), nm.C_poly, y - w)
+
+
+# ---------------------------------------------------------------------------------------
+# integrating plants
+# ---------------------------------------------------------------------------------------
+#: The factor ``1 − q⁻¹`` of an integrating F.
+INTEGRATOR = np.array([1.0, -1.0])
+
+
+def fit_integrating(u, y, *, na: int, nb: int, nk: int, dt: float, estimate_offset: bool = False,
+                    nc: int = 0, nd: int = 0, label: str = "data", names: tuple[str, str] = ("u", "y"),
+                    max_nfev: int = MAX_NFEV) -> ArxModel:
+    """Prediction-error fit of an integrating ``B/F`` with ``F = (1 − q⁻¹) F̃``, ``F̃`` stable.
+
+    The output-error and Box–Jenkins fits above simulate from rest and enforce a stable F: an
+    integrator's initial level then never decays, and the fit bends the integrator inwards to
+    explain it (on ``data/families/level_tank`` the OE poles come out at 0.9997 and 0.996 for
+    the true 1 and 0.9355). Here the model is::
+
+        y(k) = ℓ + B(q)/F(q) (u(k − nk) − ū) + s/F(q) + C(q)/D(q) e(k)
+
+    with the integrator fixed in ``F``, the initial level ``ℓ`` and (``estimate_offset``) the
+    input imbalance ``s`` (a ramp through the integrator) estimated with B and F̃; ``ū`` is the
+    record's mean input (removed for conditioning only). Minimized by Levenberg–Marquardt
+    (``scipy.optimize.least_squares``, forward-difference Jacobian: at most ~8 parameters),
+    started from ``F̃`` of the least-squares ARX fit of the differenced output (made stable)
+    and ``B`` of that fit. With ``nc = nd = 0`` this is output error (consistent under white
+    sensor noise, also in closed loop: the noise model is then right); with a noise model it is
+    Box–Jenkins (direct PEM in closed loop, Ljung sec. 13.4).
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Input and output samples (absolute units or deviations).
+    na : int
+        Order of F including the integrator, ``>= 1``.
+    nb, nk : int
+        B coefficients (``>= 1``) and input delay (samples, ``>= 0``).
+    dt : float
+        Sample time, s.
+    estimate_offset : bool
+        Estimate the input imbalance ``s`` (the ARX constant of the equation form).
+    nc, nd : int
+        Orders of the noise model C/D (0: output error).
+    label, names, max_nfev
+        As :func:`fit_oe`.
+
+    Returns
+    -------
+    ArxModel
+        ``a`` = F (with the root at exactly 1), ``b`` = B, ``offset`` the equation-form constant
+        ``c = s − B(1) ū`` (``F y = B u + c`` up to the level, which ``F(1) = 0`` removes);
+        covariance ``σ² (JᵀJ)⁻¹`` of ``[F̃, B, s]`` mapped to ``[F, B, c]`` (rank ``na − 1`` in F);
+        ``estimator`` ``"oe"`` or ``"bj"``; ``noise_model`` as :func:`fit_bj`.
+
+    Raises
+    ------
+    IdentificationError
+        Orders not valid (``na < 1``), too few samples, or no stable ``F̃`` found.
+    """
+    from scipy.optimize import least_squares
+    from scipy.signal import lfilter
+
+    _check_orders(na, nb, nk, label)
+    if int(na) < 1:
+        raise IdentificationError(f"{label}: an integrating model needs na >= 1 (the integrator), got {na}")
+    for nm, v in (("nc", nc), ("nd", nd)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise IdentificationError(f"{label}: {nm} must be an integer >= 0, got {v!r}")
+    na, nb, nk, nc, nd = int(na), int(nb), int(nk), int(nc), int(nd)
+    u, y = _as_signals(u, y, label, names)
+    nf = na - 1
+    off = bool(estimate_offset)
+    p = nf + nb + int(off) + 1 + nc + nd
+    k0 = max(na, nk + nb - 1, nc, nd)
+    if y.size - k0 <= 2 * p:
+        raise IdentificationError(f"{label}: too few samples ({y.size}) for the integrating PEM structure "
+                                  f"na={na}, nb={nb}, nk={nk}")
+    ubar = float(u.mean()) if off else 0.0  # removed for conditioning; returns in c
+    ud = u - ubar
+    # start: least squares of the differenced output, Δy = B/F̃ u (F̃ stable) + constant
+    dy = np.diff(y, prepend=y[0])
+    if nf:
+        s0 = fit_arx(ud, dy, na=nf, nb=nb, nk=nk, dt=dt, estimate_offset=True, label=label, names=names)
+        f0 = stable_polynomial(s0.A_poly)[1:]
+        b0 = s0.b
+    else:
+        s0 = fit_arx(ud, dy, na=0, nb=nb, nk=nk, dt=dt, estimate_offset=True, label=label, names=names)
+        f0 = np.zeros(0)
+        b0 = s0.b
+    burn = settling_samples(np.concatenate([[1.0], f0]), limit=y.size // 4) if nf else 0
+    start = k0 + burn
+    ones = np.ones(y.size)
+    ramp = np.arange(y.size, dtype=float)
+
+    def split(th):
+        Ft = np.concatenate([[1.0], th[:nf]])
+        B = np.concatenate([np.zeros(nk), th[nf:nf + nb]])
+        i = nf + nb
+        s = th[i] if off else 0.0
+        i += int(off)
+        lev = th[i]
+        C = np.concatenate([[1.0], th[i + 1:i + 1 + nc]])
+        D = np.concatenate([[1.0], th[i + 1 + nc:]])
+        return Ft, B, s, lev, C, D
+
+    def residuals(th):
+        Ft, B, s, lev, C, D = split(th)
+        if not (_stable(Ft) and _stable(C)):
+            return np.full(y.size - start, PENALTY)
+        F = np.convolve(INTEGRATOR, Ft)
+        with np.errstate(over="ignore", invalid="ignore"):
+            w = lfilter(B, F, ud) + lev * ones
+            if off:
+                w = w + s * lfilter([1.0], Ft, ramp + 1.0)  # s/F applied to a unit constant
+            v = y - w
+            e = lfilter(D, C, v) if (nc or nd) else v
+            e = e[start:]
+        if not np.all(np.isfinite(e)):
+            return np.full(y.size - start, PENALTY)
+        return e
+
+    th0 = np.concatenate([f0, b0, [0.0] if off else [], [float(np.mean(y[: max(k0, 1) + 1]))],
+                          np.zeros(nc + nd)])
+    with np.errstate(over="ignore", invalid="ignore"):
+        res = least_squares(residuals, th0, method="lm", x_scale="jac", max_nfev=int(max_nfev) * p)
+    th = res.x
+    Ft, B, s, lev, C, D = split(th)
+    if not (_stable(Ft) and _stable(C)) or not np.all(np.isfinite(res.fun)) or res.fun[0] == PENALTY:
+        raise IdentificationError(f"{label}: integrating prediction-error fit na={na}, nb={nb}, nk={nk} "
+                                  "found no stable F̃; use the least-squares estimator")
+    n_eq = res.fun.size
+    loss = float(res.fun @ res.fun)
+    sigma2 = loss / max(n_eq - p, 1)
+    J = res.jac
+    dcol = np.linalg.norm(J, axis=0)
+    dcol = np.where(dcol > 0, dcol, 1.0)
+    _, sv, vt = np.linalg.svd(np.linalg.qr(J / dcol, mode="r"))
+    tol = sv[0] * max(n_eq, p) * np.finfo(float).eps
+    s_inv = np.where(sv > tol, 1.0 / np.where(sv > tol, sv, 1.0), 0.0)
+    cov_th = sigma2 * ((vt.T * s_inv**2) @ vt) / np.outer(dcol, dcol)
+    rho = determination_ratio(dcol * th, sv, vt, np.sqrt(sigma2))
+    # [F̃, B, s] -> [F, B, c]: f = conv([1, -1], [1, f̃])[1:] is affine in f̃; c = s − B(1) ū
+    q_in = nf + nb + int(off)
+    M = np.zeros((na + nb + int(off), q_in))
+    for j in range(nf):  # ∂f_i/∂f̃_j: f_i = f̃_i − f̃_{i−1} (f̃_0 = 1, f̃_na = 0)
+        M[j, j] = 1.0
+        M[j + 1, j] = -1.0
+    M[na:na + nb, nf:nf + nb] = np.eye(nb)
+    if off:
+        M[na + nb, nf:nf + nb] = -ubar
+        M[na + nb, nf + nb] = 1.0
+    cov = M @ cov_th[:q_in, :q_in] @ M.T
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    F = np.convolve(INTEGRATOR, Ft)
+    b = th[nf:nf + nb].copy()
+    c = s - float(b.sum()) * ubar
+    noise = None
+    if nc or nd:
+        i = q_in + 1
+        sd = np.sqrt(np.clip(np.diag(cov_th), 0, None))
+        noise = NoiseModel(c=th[i:i + nc].copy(), d=th[i + nc:].copy(), c_std=sd[i:i + nc].copy(),
+                           d_std=sd[i + nc:].copy())
+    return ArxModel(
+        a=F[1:].copy(), b=b, na=na, nb=nb, nk=nk, dt=float(dt),
+        offset=float(c) if off else 0.0, a_std=std[:na].copy(), b_std=std[na:na + nb].copy(),
+        offset_std=float(std[na + nb]) if off else 0.0, covariance=cov, noise_variance=float(sigma2),
+        n_samples=int(n_eq), loss=loss, estimate_offset=off, estimator="bj" if noise else "oe",
+        determination=float(rho), cond=float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf,
+        noise_model=noise,
+    )
