@@ -512,15 +512,20 @@ class EstimatorChoice:
         """``models[i].closed_loop`` of recording ``i``."""
         fb = self.feedback[i] if self.feedback else None
         detected = bool(fb is not None and fb.detected)
+        with_ref = bool(fb is not None and fb.reference)
         est = REGISTRY.get(self.method)
-        if detected:
+        if detected or with_ref:
             consistent = bool(est is not None and est.closed_loop)
             method = (f"{self.method}: " + ("consistent under feedback" if consistent else
                                              "NOT consistent under feedback (no closed-loop candidate "
                                              "was usable)"))
+            if not detected:
+                method += (" (a closed-loop experiment: a reference was recorded; the feedback test did "
+                           "not fire)")
         else:
             method = f"{self.method}: open-loop recording"
-        return {"detected": detected, "evidence": None if fb is None else fb.evidence(), "method": method}
+        return {"detected": detected, "evidence": None if fb is None else fb.evidence(), "method": method,
+                "reference_given": with_ref}
 
 
 def _unstable_arx(datasets, proposal, offset, labels, radii=None) -> str:

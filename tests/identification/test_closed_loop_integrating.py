@@ -28,7 +28,8 @@ SIGMAS = 3.5
 #: Frequency band of the comparison (rad/s): the dither's band below Nyquist/15.
 BAND = (0.02, 2.0)
 #: Largest median relative frequency-response error of the consistent estimate over BAND
-#: (measured 0.004-0.02 over seeds 0-4), and the smallest of direct ARX (measured 0.7-0.9).
+#: (measured 0.003-0.019 over seeds 0-4), and the smallest of direct ARX (measured 0.90-0.94;
+#: its denominator is off by ~90 of its standard errors).
 CONSISTENT_MEDIAN = 0.1
 BIASED_MEDIAN = 0.4
 
