@@ -4,7 +4,8 @@ Every estimator is an :class:`Estimator` in :data:`REGISTRY` whose ``fit`` has o
 
     fit(u, y, *, na, nb, nk, dt, estimate_offset, reference=None) -> ArxModel
 
-so a new one is registered with one line, e.g.::
+(those in :data:`INTEGRATING_FITS` also take ``integrating=True``, passed only for an
+integrating plant in closed loop), so a new one is registered with one line, e.g.::
 
     register(Estimator("subspace", fit_subspace, "N4SID / MOESP", "noise independent of u"))
 
@@ -16,12 +17,22 @@ polynomial form, which every downstream stage reads.
 Automatic choice (``identification.estimator = "auto"``)
 --------------------------------------------------------
 0. *Integrating or unstable plant*: when the least-squares ARX model of a recording has a pole
-   of modulus ``>=`` :data:`UNSTABLE_RADIUS`, least squares is kept: the B/F estimators
-   enforce a stable F and a simulation fit of such a model means little.
-1. *Feedback*: each recording is tested (:func:`identification.feedback.detect_feedback`).
-   Open loop: the candidates are the registered estimators marked ``open_loop``; closed loop:
-   those marked ``closed_loop`` (consistent under feedback, the two-stage one only with a
-   reference).
+   of modulus ``>=`` :data:`UNSTABLE_RADIUS`, least squares is kept in open loop: the B/F
+   estimators enforce a stable F and a simulation fit of such a model means little. In closed
+   loop with an integrating plant (every such pole of modulus ``<= 1/UNSTABLE_RADIUS``) least
+   squares is biased (the controller feeds the sensor noise back into u), so the closed-loop
+   estimators are compared instead, the B/F ones with the integrator fixed in F
+   (:func:`identification.pem.fit_integrating`; ``bj`` then is the direct PEM with a noise
+   model, ``two_stage`` has an integrating second stage), their structure by
+   :func:`refine_integrating_structure`, their delay from the closed-loop loss scan
+   (:func:`identification.delay.closed_loop_delay_interval`), and they are scored by the
+   held-out fit of the output increments over ``N/40`` samples (:func:`increment_fit`: an
+   integrating model's simulation fit is ill-posed), with the rule of step 4
+   (:func:`_choose_integrating_closed_loop`).
+1. *Feedback*: each recording is tested (:func:`identification.feedback.detect_feedback`); a
+   recorded reference marks a closed-loop experiment too. Open loop: the candidates are the
+   registered estimators marked ``open_loop``; closed loop: those marked ``closed_loop``
+   (consistent under feedback, the two-stage one only with a reference).
 2. *Structure*: ARX least squares keeps the structure of the ARX order search. For the B/F
    estimators a structure is chosen among small ones (:func:`refine_structure`): under white
    sensor noise least squares inflates the order and invents dead time, B/F estimators do not.
@@ -603,11 +614,19 @@ def choose_estimator(
     proposal = tuple(int(v) for v in proposal)
     fb = []
     for (u, y, dt), r in zip(datasets, refs, strict=True):
-        try:
-            fb.append(detect_feedback(u, y, dt=dt, nk=min(proposal[2], 1),
-                                      reference=r, estimate_offset=estimate_offset))
-        except DesignerError:
-            fb.append(None)
+        # tested at the structure's delay (at most 1) and, when that does not fire, at the other
+        # of 0 and 1: the delay grid of identification.io tests both, and the two must agree
+        test = None
+        for nk_t in dict.fromkeys((min(proposal[2], 1), 1 - min(proposal[2], 1))):
+            try:
+                t = detect_feedback(u, y, dt=dt, nk=nk_t, reference=r, estimate_offset=estimate_offset)
+            except DesignerError:
+                continue
+            if test is None or (t.detected and not test.detected):
+                test = t
+            if test.detected:
+                break
+        fb.append(test)
     has_ref = all(r is not None for r in refs)
     # a recorded reference means a closed-loop experiment, detected or not
     closed = any(t is not None and t.detected for t in fb) or has_ref
@@ -841,7 +860,9 @@ def _choose_integrating_closed_loop(datasets, vals, refs, fb, names, proposal, o
         else:
             delay_note = (f"nk = {nk_bic} (structure search): the recordings' closed-loop delay intervals "
                           f"({', '.join(f'{d.nk_low}..{d.nk_high}' for d in known)}) do not overlap")
-    structures = {m: (bf if REGISTRY[m].bf_structure else proposal) for m in names}
+    # under feedback nk = 0 is the controller's same-sample reaction (identification.delay)
+    ls_structure = (proposal[0], proposal[1], max(1, proposal[2]))
+    structures = {m: (bf if REGISTRY[m].bf_structure else ls_structure) for m in names}
     table = []
     for f, t in zip(fits, tests, strict=True):
         u, y, r, dt = f

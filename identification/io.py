@@ -143,7 +143,7 @@ def identify_recordings(
 
 def _closed_loop(recs, reference_col) -> list[bool]:
     """Per recording: closed loop (a reference column read, or feedback detected by
-    :func:`~identification.feedback.detect_feedback` with ``nk = 1``)."""
+    :func:`~identification.feedback.detect_feedback` with ``nk = 1`` or ``0``)."""
     from .feedback import detect_feedback
 
     out = []
@@ -151,10 +151,13 @@ def _closed_loop(recs, reference_col) -> list[bool]:
         if reference_col is not None and getattr(r, "reference", None) is not None:
             out.append(True)
             continue
-        try:
-            out.append(bool(detect_feedback(r.u, r.y, dt=r.dt, nk=1).detected))
-        except DesignerError:
-            out.append(False)
+        hit = False
+        for nk in (1, 0):  # nk = 0 too: the choice's own test runs at the order search's nk
+            try:
+                hit = hit or bool(detect_feedback(r.u, r.y, dt=r.dt, nk=nk).detected)
+            except DesignerError:
+                pass
+        out.append(hit)
     return out
 
 
