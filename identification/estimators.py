@@ -94,6 +94,8 @@ TRANSIENT_RTOL = 1e-3
 #: fraction of the held-out record (``s = N/40``: 50 samples of a 2000-sample record; long enough
 #: that the increments rise above white sensor noise, whose increments have std ``√2 σ`` at any s).
 INCREMENT_FRACTION = 1.0 / 40.0
+#: |F(1)| / ‖F‖₁ below which a B/F model carries an exact integrator (fit_integrating: rounding).
+INTEGRATOR_RTOL = 1e-12
 #: Orders of F (integrator included) scanned for an integrating plant in closed loop.
 INTEGRATING_NA_MAX = 3
 
@@ -251,12 +253,18 @@ def held_out_residuals(model: ArxModel, u, y) -> tuple[np.ndarray, int]:
     ARX (``ls``, ``iv``): the equation error ``A y − B u − c``. B/F models: the output error
     ``y − (B u + c)/F`` simulated from rest, filtered by ``D/C`` when there is a noise model
     (:func:`identification.pem.prediction_errors`); the start-up transient (settling of
-    ``1/F`` to :data:`TRANSIENT_RTOL`) is left out.
+    ``1/F`` to :data:`TRANSIENT_RTOL`) is left out. A B/F model with an exact integrator
+    (:func:`identification.pem.fit_integrating`) is simulated from the least-squares initial
+    state instead (its initial level would never decay from rest).
     """
     from .pem import prediction_errors
 
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
+    if model.estimator not in ("ls", "iv") and _exact_integrator(model):
+        # an integrating B/F fit (identification.pem.fit_integrating): from rest its initial
+        # level would never decay; the simulation starts from the least-squares initial state
+        return _integrating_output_error(model, u, y), max(model.na, model.nk + model.nb - 1)
     if model.estimator in ("ls", "iv"):
         e = prediction_errors(model, u, y)
     else:
@@ -264,6 +272,23 @@ def held_out_residuals(model: ArxModel, u, y) -> tuple[np.ndarray, int]:
         # outputs would excite the slow modes of an oversampled model far above the noise
         e = prediction_errors(model, u, y)
     return e, _residuals_start(model, y.size)
+
+
+def _exact_integrator(model: ArxModel) -> bool:
+    """F(1) = 0 to rounding: the integrator of :func:`identification.pem.fit_integrating`."""
+    F = model.A_poly
+    return bool(F.size > 1 and abs(np.sum(F)) <= INTEGRATOR_RTOL * np.sum(np.abs(F)))
+
+
+def _integrating_output_error(model: ArxModel, u, y) -> np.ndarray:
+    """``y − ŷ`` with ŷ the simulation from the least-squares initial state
+    (:func:`~identification.validation.simulate_compare`), filtered by ``D/C`` with a noise model."""
+    from scipy.signal import lfilter
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = y - simulate_compare(model, u, y)
+        nm = model.noise_model
+        return e if nm is None else lfilter(nm.D_poly, nm.C_poly, e)
 
 
 def score_model(model: ArxModel, u, y, *, method: str | None = None) -> CandidateScore:
@@ -326,10 +351,9 @@ def score_integrating(model: ArxModel, u, y, *, method: str | None = None) -> Ca
     kept for the table. Residuals: least squares its equation error; a B/F model the output
     error of the least-squares-initialized simulation (the level is then not a residual),
     filtered by ``D/C`` when it has a noise model. The cross-correlation test uses the lags at
-    which the input leads the residual (as :func:`score_model`).
+    which the input leads the residual by at least one sample (closed loop: at lag 0 the input
+    holds the controller's same-sample reaction to the noise of the output).
     """
-    from scipy.signal import lfilter
-
     from .pem import prediction_errors
     from .validation import _within_band
 
@@ -343,16 +367,14 @@ def score_integrating(model: ArxModel, u, y, *, method: str | None = None) -> Ca
         if model.estimator in ("ls", "iv"):
             e = prediction_errors(model, u, y)
         else:
-            e = y - sim
-            nm = model.noise_model
-            if nm is not None:
-                e = lfilter(nm.D_poly, nm.C_poly, e)
+            e = _integrating_output_error(model, u, y)
         ok = np.all(np.isfinite(e[k0:])) and e.size - k0 > 10
     if not ok or not np.isfinite(inc):
         return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, pct, False, False,
                               "the model's residuals diverge on the held-out data", increment_percent=inc)
     t = residual_tests(e[k0:], u[k0:])
-    cross = _within_band(t.cross_correlation[t.cross_lags >= 0], t.bound)
+    # closed loop: lags >= 1 only; at lag 0 u(k) holds the controller's reaction to the noise of y(k)
+    cross = _within_band(t.cross_correlation[t.cross_lags >= 1], t.bound)
     return CandidateScore(method or model.estimator, model.na, model.nb, model.nk, float(pct),
                           bool(t.autocorrelation_ok), bool(cross), increment_percent=float(inc))
 
