@@ -655,6 +655,16 @@ def choose_estimator(
     lab = list(labels) if labels is not None else [f"recording {i + 1}" for i in range(n)]
     radii: list[float] = []
     unstable = _unstable_arx(datasets, proposal, estimate_offset, lab, radii)
+    if closed and not unstable:
+        # under feedback least squares at a small structure pulls an integrator inside the unit
+        # circle (the sensor noise fed back through the controller); a long ARX model does not
+        from .feedback import DETECTION_ORDER
+
+        long_radii: list[float] = []
+        long = _unstable_arx(datasets, (*DETECTION_ORDER, max(1, proposal[2])), estimate_offset, lab,
+                             long_radii)
+        if long and max(long_radii) <= 1.0 / UNSTABLE_RADIUS:
+            unstable, radii = long, long_radii
     # integrating (not unstable): every such pole within the band UNSTABLE_RADIUS .. 1/UNSTABLE_RADIUS
     integrating = bool(unstable) and max(radii) <= 1.0 / UNSTABLE_RADIUS
     if requested != AUTO:

@@ -97,3 +97,35 @@ def test_under_feedback_the_delay_is_not_read_as_a_feedthrough():
     est = closed_loop_delay_interval(u, y, dt=DT, na=2, nb=2, integrating=True)
     assert 1 <= est.nk_low <= NK <= est.nk_high
     assert "nk = 0 not scanned" in est.rule
+
+
+def test_increment_fit_is_blind_to_the_level_and_exact_for_the_truth():
+    # reference: the simulated truth itself (noise-free output): its increments are matched exactly,
+    # and a constant level added to the output (an integrator's initial state) changes nothing
+    from identification.arx import ArxModel
+    from identification.estimators import increment_fit
+
+    u, _, _ = _loop(3)
+    F, b = _truth()
+    true = ArxModel(a=F[1:], b=b, na=2, nb=2, nk=NK, dt=DT)
+    from scipy.signal import lfilter
+
+    y0 = lfilter(np.concatenate([np.zeros(NK), b]), F, u - 40.0)
+    assert increment_fit(true, u - 40.0, y0) == pytest.approx(100.0, abs=1e-6)
+    assert increment_fit(true, u - 40.0, y0 + 0.7) == pytest.approx(100.0, abs=1e-6)
+
+
+def test_auto_choice_on_an_integrating_plant_in_closed_loop_is_a_consistent_method():
+    from identification.estimators import REGISTRY, choose_estimator
+
+    u, y, r = _loop(4)
+    uv, yv, _ = _loop(5)
+    choice = choose_estimator([(u, y, DT)], proposal=(2, 2, NK), estimate_offset=True,
+                              validation=[(uv, yv)], references=[r], labels=["tank"])
+    assert REGISTRY[choice.method].closed_loop and choice.method != "ls"
+    assert choice.integrating and choice.structure[2] >= 1
+    assert "increments" in choice.reason and "'tank'" in choice.reason
+    d = choice.delays[0]
+    assert d.nk_low <= NK <= d.nk_high
+    entry = choice.closed_loop_entry(0)
+    assert "consistent under feedback" in entry["method"]
