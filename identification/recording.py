@@ -480,7 +480,7 @@ def _check_time(t: np.ndarray, label: str, time_col: str) -> tuple[float, float]
         i = _first_bad(d <= 0)
         raise RecordingError(
             f"{label}: time column {time_col!r} is not strictly increasing (row {i + 2}: "
-            f"{t[i + 1]!r} after {t[i]!r})"
+            f"{float(t[i + 1]):.10g} after {float(t[i]):.10g})"
         )
     dt = float(np.median(d))
     jitter = float(np.max(np.abs(d - dt)) / dt)
@@ -544,7 +544,14 @@ def load_recording(
     check_regular_file(path, label=label, max_bytes=MAX_RECORDING_BYTES, error=RecordingError)
     if dt is not None and not (isinstance(dt, (int, float)) and not isinstance(dt, bool)
                                and np.isfinite(dt) and dt > 0):
-        raise RecordingError(f"{label}: --dt must be a finite number of seconds > 0, got {dt!r}")
+        raise RecordingError(f"{label}: the sample time (columns.dt or --dt) must be a finite number of "
+                             f"seconds > 0, got {dt!r}")
+    roles = {"time": time_col, "input": input_col, "output": output_col}
+    for a, b in (("input", "output"), ("time", "input"), ("time", "output")):
+        if roles[a] == roles[b]:
+            raise RecordingError(f"{label}: the {a} and {b} columns are both {roles[a]!r} "
+                                 f"(columns.{a} / columns.{b}, or --{a}-col / --{b}-col); expected "
+                                 "different columns")
     wanted = [input_col, output_col]
     if reference_col is not None:
         if reference_col in wanted or reference_col == time_col:

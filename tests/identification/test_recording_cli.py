@@ -417,3 +417,25 @@ def test_identify_several_recordings_writes_common_order_and_model_checks(tmp_pa
         for key in ("mag_db_lo", "mag_db_hi", "phase_deg_lo", "phase_deg_hi"):
             assert len(m["bode"][key]) == len(m["bode"]["w"])
         assert len(m["spectral"]["coherence"]) == len(m["spectral"]["w"])
+
+
+@pytest.mark.parametrize("flags, roles", [(("--input-col", "y"), ("input", "output")),
+                                          (("--output-col", "time"), ("time", "output"))])
+def test_one_column_in_two_roles_exit_2_one_line(tmp_path, capsys, flags, roles):
+    # reference: issue 18, `[columns] input = "y"` was exit 3 (pyarrow: 'Field "y" exists 2 times')
+    f = tmp_path / "rec.csv"
+    f.write_text(GOOD)
+    out = tmp_path / "out"
+    code, _, err = _run(capsys, "identify", str(f), "--out", str(out), *flags)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert "rec.csv" in lines[0] and f"the {roles[0]} and {roles[1]} columns are both" in lines[0]
+    assert not out.exists()
+
+
+def test_time_order_error_prints_plain_numbers(tmp_path):
+    f = tmp_path / "rec.csv"
+    f.write_text(GOOD.replace("\n0.5,", "\n0.3,"))
+    with pytest.raises(RecordingError) as exc:
+        load_recording(f)
+    assert "0.3 after 0.4" in str(exc.value) and "np.float64" not in str(exc.value)
