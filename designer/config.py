@@ -274,6 +274,17 @@ def _check(label, key, v, typ, constraint):
     raise AssertionError(typ)  # pragma: no cover
 
 
+def did_you_mean(key: str) -> str:
+    """`` (did you mean 'x'?)`` for an unknown dotted config key, or ``""``: the same leaf name in
+    another section first, else the closest key by spelling (``difflib``, ratio >= 0.8)."""
+    import difflib
+
+    leaf = key.rsplit(".", 1)[-1]
+    near = [s for s in _SPEC if s.rsplit(".", 1)[-1] == leaf]
+    near = near or difflib.get_close_matches(key, list(_SPEC), n=1, cutoff=0.8)
+    return f" (did you mean '{near[0]}'?)" if near else ""
+
+
 def _flatten(label, doc: dict, prefix="") -> dict:
     out = {}
     for k, v in doc.items():
@@ -292,9 +303,7 @@ def _flatten(label, doc: dict, prefix="") -> dict:
             out.update(_flatten(label, v, key + "."))
         else:
             if key not in _SPEC:
-                near = [s for s in _SPEC if s.rsplit(".", 1)[-1] == k]
-                hint = f" (did you mean '{near[0]}'?)" if near else ""
-                raise ConfigError(f"{label}: unknown key '{key}'{hint}")
+                raise ConfigError(f"{label}: unknown key '{key}'{did_you_mean(key)}")
             out[key] = v
     return out
 

@@ -40,7 +40,7 @@ from identification.errors import ConfigError, DesignerWarning
 from identification.identify import IdentifiedModel
 from identification.io import identify_recordings, models_document
 
-from .config import NONE, DesignConfig
+from .config import NONE, DesignConfig, did_you_mean
 
 __all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "choose_domain",
            "run_sweep", "parse_sweep_params"]
@@ -1364,7 +1364,7 @@ def parse_sweep_params(specs) -> list[tuple[str, list[float]]]:
             raise ConfigError(f"--param '{spec}': expected KEY=START:STOP:COUNT or KEY=v1,v2,...")
         key, rng = (s.strip() for s in spec.split("=", 1))
         if key not in _SPEC:
-            raise ConfigError(f"--param '{spec}': unknown config key '{key}'")
+            raise ConfigError(f"--param '{spec}': unknown config key '{key}'{did_you_mean(key)}")
         typ, _, constraint = _SPEC[key]
         if not any(t in typ.split("|") for t in ("float", "int")):
             raise ConfigError(f"--param '{spec}': key '{key}' is not numeric ({typ})")

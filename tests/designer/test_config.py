@@ -95,6 +95,11 @@ def test_scenarios_and_requirements():
         ({**REC, "requirements": {"nope": {"settling_time_s": 1.0}}}, "no scenario named"),
         ({**REC, "requirements": {"max_fun": 1.0}}, "unknown key 'requirements.max_fun'"),
         ({**REC, "units": {"input": 5}}, "key 'units.input': expected a string"),
+        # "did you mean": a misspelt key (issue 18: controller.u_mx had no hint), and a known leaf
+        # name under the wrong section
+        ({**REC, "controller": {"u_mx": 5.0}},
+         "unknown key 'controller.u_mx' (did you mean 'controller.u_max'?)"),
+        ({**REC, "lmi": {"alpha": 5.0}}, "unknown key 'lmi.alpha' (did you mean 'lmi.region.alpha'?)"),
     ],
 )
 def test_bad_values_name_the_key(doc, message):
