@@ -192,8 +192,19 @@ class DesignConfig:
         return f"config '{self.source.name}'" if self.source else "config"
 
 
+#: Longest list a list-valued key takes (and that an error message shows whole).
+MAX_LIST = 64
+#: Longest shown value in an error message, characters (the rest is elided).
+MAX_SHOWN = 80
+
+
 def _fail(label, key, expected, got):
-    shown = repr(got) if not isinstance(got, str) else f"'{got}'"
+    if isinstance(got, (list, tuple)) and len(got) > 8:
+        shown = f"a list of {len(got)} entries"
+    else:
+        shown = repr(got) if not isinstance(got, str) else f"'{got}'"
+        if len(shown) > MAX_SHOWN:
+            shown = shown[:MAX_SHOWN] + " ..."
     if isinstance(got, int) and not isinstance(got, bool) and abs(got) > 10**15:
         shown = f"an integer of {len(str(abs(got)))} digits"
     raise ConfigError(f"{label}: key '{key}': expected {expected}, got {shown}")
@@ -260,8 +271,9 @@ def _check(label, key, v, typ, constraint):
         if base in ("int", "float"):
             return _check_number(label, key, v, constraint, integer=base == "int")
         if base in ("floats", "pair"):
-            if not isinstance(v, list) or not v or (base == "pair" and len(v) != 2) or len(v) > 64:
-                what = "a list of two numbers" if base == "pair" else "a non-empty list of numbers"
+            if not isinstance(v, list) or not v or (base == "pair" and len(v) != 2) or len(v) > MAX_LIST:
+                what = ("a list of two numbers" if base == "pair" else
+                        f"a non-empty list of at most {MAX_LIST} numbers")
                 _fail(label, key, what, v)
             out = [_check_number(label, f"{key}[{i}]", x, constraint) for i, x in enumerate(v)]
             if base == "pair" and not out[0] < out[1]:

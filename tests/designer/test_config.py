@@ -100,9 +100,17 @@ def test_scenarios_and_requirements():
         ({**REC, "controller": {"u_mx": 5.0}},
          "unknown key 'controller.u_mx' (did you mean 'controller.u_max'?)"),
         ({**REC, "lmi": {"alpha": 5.0}}, "unknown key 'lmi.alpha' (did you mean 'lmi.region.alpha'?)"),
+        # issue 18: 10^5 poles gave a 600 KB error line; the list is described, not echoed
+        ({**REC, "rfl": {"poles": [-1.0] * 100_000}}, "at most 64 numbers, got a list of 100000 entries"),
     ],
 )
 def test_bad_values_name_the_key(doc, message):
     with pytest.raises(ConfigError, match="config") as exc:
         config_from_dict(doc)
     assert message in str(exc.value)
+
+
+def test_a_long_bad_value_is_elided_in_its_one_line():
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict({**REC, "lmi": {"solver": "X" * 5000}})
+    assert len(str(exc.value)) < 400
