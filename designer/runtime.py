@@ -29,6 +29,17 @@ RFL kind (robust feedback linearization with the HOSM observer on ``e``)::
 
     u = clip(u0 + (−f̂ − k·ξ̂) / b0, u_min, u_max),   then the observer advances with e and du
 
+PID kind (parallel PID with derivative filter and set-point weights, :mod:`designer.control.pid`;
+state ``[I, D, e_d_prev, primed]``)::
+
+    e_d     = c (r − y0) − (y − y0)          (e_d_prev := e_d at the first sample: no kick)
+    D       = tf/(tf+dt) D + kd/(tf+dt) (e_d − e_d_prev)
+    u_unsat = u0 + kp (b (r − y0) − (y − y0)) + I + D,     u = clip(u_unsat, u_min, u_max)
+    I       = I + ki dt (r − y)   unless frozen (conditional: u_unsat beyond a limit and the
+              increment pushes further out), or + dt/tt (u − u_unsat) (back-calculation)
+
+The PID has a direct feedthrough (the proportional term acts on this sample's reading).
+
 Protection of the actuator
 --------------------------
 Every command returned is finite and inside ``[u_min, u_max]``. A reading that is not a finite
@@ -82,6 +93,9 @@ design toolchain's path for simulating a candidate before its verdict exists.
     With ``rfl.observer.lambda_form = "recursive"`` the list is instead the thesis's
     recursive gains in the thesis's order λ_1 (sign term) … λ_{m+1} (outermost), e.g. eq.
     5.7.2 ``[10, 20, 40, 10]``; it is converted by :func:`recursive_to_nonrecursive`.
+``pid.{kp, ki, kd, tf, b, c}``, ``pid.anti_windup``, ``pid.tracking_time_s``
+    The PID law above (``tf >= 0`` s; ``anti_windup`` ``"conditional"`` (default of the
+    designs), ``"back_calculation"`` (then ``tracking_time_s > 0``) or ``"none"``).
 ``rfl.observer.discretization``, ``rfl.observer.substeps``
     ``"taylor"`` (default; homogeneous discrete differentiator: the integrator chain and the
     held input ``b0 du`` are propagated exactly, the output injection is added with one
@@ -132,6 +146,8 @@ __all__ = [
     "input_fault",
     "rfl_step",
     "lmi_step",
+    "pid_kind_step",
+    "PID_ANTI_WINDUP",
     "lmi_observer_zoh",
     "expm",
 ]
@@ -163,6 +179,11 @@ DEFAULT_DISCRETIZATION = "taylor"
 DEFAULT_U_MIN = -10.0
 DEFAULT_U_MAX = 10.0
 ANTI_WINDUP = ("conditional", "none")
+#: Anti-windup methods of the PID kind, in the order of their codes in :func:`pid_kind_step`
+#: (the codes of ``designer.control.pid.ANTI_WINDUP``).
+PID_ANTI_WINDUP = ("none", "conditional", "back_calculation")
+#: Controller kinds :class:`Controller` builds.
+KINDS = ("lmi", "rfl", "pid")
 LMI_STATUSES = ("certified", "uncertified", "infeasible", "solver_error")
 
 #: Fault codes returned by the step functions (0 = no fault).
@@ -552,6 +573,61 @@ def rfl_step(z, y, r, T, c, g, h, substeps, rdeg, k, inv_b0, u0, u_min, u_max, y
     return u, 0
 
 
+def pid_kind_step(s, y, r, kp, ki, kd, tf, b, c, u0, y0, dt, u_min, u_max, y_min, y_max, aw, tt):
+    """One PID-kind sample (module docstring): command from the state and this reading, then
+    the state update. The arithmetic is that of ``designer.control.pid.pid_step`` (a test
+    checks that both agree), with the runtime's fault checks.
+
+    Parameters
+    ----------
+    s : ndarray, shape (4,)
+        ``[I, D_prev, e_d_prev, primed]`` (actuator, actuator, sensor units; ``primed`` 0
+        before the first sample); updated in place unless a fault is returned.
+    y, r : float
+        Measured output and set point, sensor units.
+    kp, ki, kd, tf, b, c : float
+        Gains (``designer.control.pid.PidGains`` units).
+    u0, y0, dt, u_min, u_max, y_min, y_max : float
+        As :func:`lmi_step`.
+    aw : int
+        0 none, 1 conditional integration, 2 back-calculation (:data:`PID_ANTI_WINDUP`).
+    tt : float
+        Back-calculation tracking time, s (used only with ``aw = 2``).
+
+    Returns
+    -------
+    u : float
+    code : int
+        As :func:`lmi_step`.
+    """
+    code = input_fault(y, r, y_min, y_max)
+    if code != 0:
+        return u0, code
+    e = r - y
+    ed = c * (r - y0) - (y - y0)
+    edp = s[2] if s[3] != 0.0 else ed
+    a = tf / (tf + dt)
+    d = a * s[1] + kd / (tf + dt) * (ed - edp)
+    v = u0 + kp * (b * (r - y0) - (y - y0)) + s[0] + d
+    if not math.isfinite(v):
+        return u0, FAULT_STATE
+    u = min(max(v, u_min), u_max)
+    di = ki * dt * e
+    if aw == 1:
+        if (v > u_max and di > 0.0) or (v < u_min and di < 0.0):
+            di = 0.0
+    elif aw == 2:
+        di += dt / tt * (u - v)
+    i_new = s[0] + di
+    if not (math.isfinite(i_new) and math.isfinite(d)):
+        return u0, FAULT_STATE
+    s[0] = i_new
+    s[1] = d
+    s[2] = ed
+    s[3] = 1.0
+    return u, 0
+
+
 # --------------------------------------------------------------------------- checksum
 def gains_checksum(doc: dict) -> str:
     """SHA-256 (hex) of the canonical JSON of a gains document without its ``checksum`` key.
@@ -857,6 +933,20 @@ def _rfl_params(doc: dict, dt: float) -> dict:
     }
 
 
+def _pid_params(doc: dict, dt: float) -> dict:
+    _section(doc, "pid")
+    g = {name: _number(_get(doc, f"pid.{name}"), f"pid.{name}")
+         for name in ("kp", "ki", "kd", "tf", "b", "c")}
+    if g["tf"] < 0:
+        raise ConfigError(f"{_WHERE}: field 'pid.tf' expected >= 0 s, got {g['tf']:g}")
+    aw = _choice(_get(doc, "pid.anti_windup", required=False, default="conditional"),
+                 "pid.anti_windup", PID_ANTI_WINDUP)
+    tt = 1.0
+    if aw == "back_calculation":
+        tt = _number(_get(doc, "pid.tracking_time_s"), "pid.tracking_time_s", positive=True)
+    return {**g, "aw": PID_ANTI_WINDUP.index(aw), "anti_windup": aw, "tt": tt}
+
+
 def _trust_problems(doc: dict, kind: str) -> list[str]:
     """Why a document is not a verified deployment of ``kind`` (empty list: it is)."""
     out = []
@@ -952,7 +1042,7 @@ class Controller:
 
     Attributes
     ----------
-    kind : {"lmi", "rfl"}
+    kind : {"lmi", "rfl", "pid"}
     dt : float
         Sample time, s.
     u_min, u_max : float
@@ -984,7 +1074,7 @@ class Controller:
     # ----- construction
     @classmethod
     def from_json(cls, path, *, kind: str = "lmi", allow_unverified: bool = False) -> Controller:
-        """Load ``gains.json`` and build the ``kind`` controller (``"lmi"`` or ``"rfl"``).
+        """Load ``gains.json`` and build the ``kind`` controller (``"lmi"``, ``"rfl"`` or ``"pid"``).
 
         Refuses (:class:`ConfigError`) a file that is not a regular file of bounded size, is
         not strict JSON, fails a field check, or fails a trust check (schema version,
@@ -1022,8 +1112,8 @@ class Controller:
 
     @classmethod
     def _build(cls, doc, kind, *, verify, allow_unverified, source, stacklevel):
-        if kind not in ("lmi", "rfl"):
-            raise ConfigError(f"controller kind: expected 'lmi' or 'rfl', got {kind!r}")
+        if kind not in KINDS:
+            raise ConfigError(f"controller kind: expected one of {', '.join(map(repr, KINDS))}, got {kind!r}")
         if not isinstance(doc, dict):
             raise ConfigError(f"{_WHERE}: expected a JSON object at top level, got "
                               f"{type(doc).__name__}")
@@ -1036,6 +1126,8 @@ class Controller:
         common = _common(doc, design=not verify)
         if kind == "lmi":
             params = _lmi_params(doc, common["dt"])
+        elif kind == "pid":
+            params = _pid_params(doc, common["dt"])
         else:
             params = _rfl_params(doc, common["dt"])
         status = doc[kind].get("status")
@@ -1055,6 +1147,10 @@ class Controller:
             self._xi = np.zeros(n)
             self._q = np.zeros(p["nq"])
             self._work = np.zeros(n)
+        elif self.kind == "pid":
+            self._xi = np.zeros(4)
+            self._q = np.zeros(0)
+            self._work = np.zeros(0)
         else:
             self._xi = np.zeros(p["order"] + 1)
             self._q = np.zeros(0)
@@ -1064,7 +1160,8 @@ class Controller:
 
     @property
     def state(self) -> np.ndarray:
-        """A copy of the controller state: ``[xi, q]`` (LMI) or the observer state (RFL)."""
+        """A copy of the controller state: ``[xi, q]`` (LMI), the observer state (RFL) or
+        ``[I, D, e_d_prev, primed]`` (PID)."""
         return np.concatenate([self._xi, self._q])
 
     @property
@@ -1110,6 +1207,10 @@ class Controller:
             return lmi_step(self._xi, self._q, yv, rv, p["F"], p["Gu"], p["Gy"], p["K"],
                             p["Kq"], self.u0, self.y0, self.dt, self.u_min, self.u_max,
                             self.y_min, self.y_max, p["aw"], self._work)
+        if self.kind == "pid":
+            return pid_kind_step(self._xi, yv, rv, p["kp"], p["ki"], p["kd"], p["tf"], p["b"], p["c"],
+                                 self.u0, self.y0, self.dt, self.u_min, self.u_max, self.y_min,
+                                 self.y_max, p["aw"], p["tt"])
         return rfl_step(self._xi, yv, rv, p["T"], p["c"], p["g"], p["h"], p["substeps"],
                         p["r"], p["k"], p["inv_b0"], self.u0, self.u_min, self.u_max,
                         self.y_min, self.y_max, self._work)

@@ -1182,7 +1182,9 @@ def _tune_pid(plants, *, dt, ms, mt, objective, noise_to_control, noise_from_rad
                 for i in range(len(plants)):
                     J_par[i].value = J[i] * scale
             try:
-                prob.solve(solver=solver)
+                # the program is re-parameterized every iteration with ~10^4 parameter entries:
+                # DPP compilation would cost more than it saves (cvxpy warns); plain re-compilation
+                prob.solve(solver=solver, ignore_dpp=True)
             except cp.SolverError as exc:
                 status, reason = "solver_error", f"{solver} failed at iteration {it}: {exc}"
                 break

@@ -217,7 +217,7 @@ def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
     gains_doc : dict or Controller
         A gains document (:meth:`designer.runtime.Controller.from_design` is used: a design
         can be simulated before it is sealed), or a :class:`Controller`.
-    kind : {"lmi", "rfl"}
+    kind : {"lmi", "rfl", "pid"}
     dt : float, optional
         Controller period, s; must equal the gains' ``dt`` (default: that value).
     t_final : float
@@ -248,8 +248,8 @@ def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
     """
     from designer.simulation import kernels
 
-    if kind not in ("lmi", "rfl"):
-        raise ConfigError(f"simulate_lti_batch: kind expected 'lmi' or 'rfl', got {kind!r}")
+    if kind not in ("lmi", "rfl", "pid"):
+        raise ConfigError(f"simulate_lti_batch: kind expected 'lmi', 'rfl' or 'pid', got {kind!r}")
     if isinstance(gains_doc, Controller):
         ctrl = gains_doc
         if ctrl.kind != kind:
@@ -292,16 +292,24 @@ def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
         nc, nq = p["K"].size, p["nq"]
         lmi_args = (p["F"], p["Gu"], p["Gy"], p["K"], float(p["Kq"]), nq, p["aw"])
         rfl_args = (_NO_MATRIX, _NO_VECTOR, _NO_VECTOR, 1.0, 1, 1, _NO_VECTOR, 1.0)
+        pid_args = _NO_PID
         code = kernels.KIND_LMI
+    elif kind == "pid":
+        nc, nq = 4, 0
+        lmi_args = (_NO_MATRIX, _NO_VECTOR, _NO_VECTOR, _NO_VECTOR, 0.0, 0, 0)
+        rfl_args = (_NO_MATRIX, _NO_VECTOR, _NO_VECTOR, 1.0, 1, 1, _NO_VECTOR, 1.0)
+        pid_args = np.array([p["kp"], p["ki"], p["kd"], p["tf"], p["b"], p["c"], float(p["aw"]), p["tt"]])
+        code = kernels.KIND_PID
     else:
         nc, nq = p["order"] + 1, 0
         lmi_args = (_NO_MATRIX, _NO_VECTOR, _NO_VECTOR, _NO_VECTOR, 0.0, 0, 0)
         rfl_args = (p["T"], p["c"], p["g"], p["h"], p["substeps"], p["r"], p["k"], p["inv_b0"])
+        pid_args = _NO_PID
         code = kernels.KIND_RFL
     XR = np.empty((S, Nd, n)) if record_states else np.empty((0, 1, 1))
     ZR = np.empty((S, Nd, nc + nq)) if record_states else np.empty((0, 1, 1))
     kernels.batch(code, A, B, C, X0, dout, din, ref, nz, float(noise_std), int(seed), float(dt),
-                  decimate, *lmi_args, *rfl_args, ctrl.u0, ctrl.y0, ctrl.u_min, ctrl.u_max,
+                  decimate, *lmi_args, *rfl_args, pid_args, ctrl.u0, ctrl.y0, ctrl.u_min, ctrl.u_max,
                   ctrl.y_min, ctrl.y_max, nc, Y, YM, U, E, stats, faults, XR, ZR)
     t = np.arange(Nd) * dt * decimate
     return Response(t=t, y=Y, y_meas=YM, u=U, e=E,
@@ -313,6 +321,7 @@ def simulate_lti_batch(plants, gains_doc, *, kind: str, dt: float | None = None,
 
 _NO_MATRIX = np.zeros((1, 1))
 _NO_VECTOR = np.zeros(1)
+_NO_PID = np.zeros(8)
 
 
 @dataclass(frozen=True)

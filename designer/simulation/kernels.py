@@ -36,10 +36,10 @@ from numba import prange
 
 from designer import runtime as _rt
 
-__all__ = ["input_fault", "hosm_advance", "rfl_step", "lmi_step", "batch", "KIND_RFL",
-           "KIND_LMI", "N_STATS", "STAT_NAMES", "sosm_lti_loop"]
+__all__ = ["input_fault", "hosm_advance", "rfl_step", "lmi_step", "pid_kind_step", "batch", "KIND_RFL",
+           "KIND_LMI", "KIND_PID", "N_PID", "N_STATS", "STAT_NAMES", "sosm_lti_loop"]
 
-_RUNTIME_KERNELS = ("input_fault", "hosm_advance", "rfl_step", "lmi_step")
+_RUNTIME_KERNELS = ("input_fault", "hosm_advance", "rfl_step", "lmi_step", "pid_kind_step")
 
 
 def _compile_runtime():
@@ -57,6 +57,7 @@ input_fault = _jitted["input_fault"]
 hosm_advance = _jitted["hosm_advance"]
 rfl_step = _jitted["rfl_step"]
 lmi_step = _jitted["lmi_step"]
+pid_kind_step = _jitted["pid_kind_step"]
 
 #: Full-rate per-scenario accumulators stored in ``stats[:, i]`` (up to a fault).
 STAT_NAMES = ("iae", "ise", "max_abs_e", "tv", "energy", "max_abs_u", "sat_fraction")
@@ -92,13 +93,15 @@ def _accumulate(st, e, u, u_prev, u0, k, dt, u_min, u_max):
 
 
 #: Controller kinds of :func:`batch`.
-KIND_RFL, KIND_LMI = 0, 1
+KIND_RFL, KIND_LMI, KIND_PID = 0, 1, 2
+#: Length of the PID parameter vector of :func:`batch`: ``[kp, ki, kd, tf, b, c, aw, tt]``.
+N_PID = 8
 
 
 @numba.njit(parallel=True, cache=True)
 def batch(kind, A, B, C, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
           F, Gu, Gy, K, Kq, nq, aw,
-          T, c, g, h, substeps, rdeg, k, inv_b0,
+          T, c, g, h, substeps, rdeg, k, inv_b0, pidp,
           u0, y0, u_min, u_max, y_min, y_max, nc,
           Y, YM, U, E, stats, faults, XR, ZR):
     """Closed loop of S strictly proper discrete plants with one runtime controller kind.
@@ -107,8 +110,9 @@ def batch(kind, A, B, C, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
     ----------
     kind : int
         :data:`KIND_LMI` uses ``F, Gu, Gy, K, Kq, nq, aw`` (:func:`lmi_step`), :data:`KIND_RFL`
-        uses ``T, c, g, h, substeps, rdeg, k, inv_b0`` (:func:`rfl_step`); the other set is
-        ignored.
+        uses ``T, c, g, h, substeps, rdeg, k, inv_b0`` (:func:`rfl_step`), :data:`KIND_PID`
+        uses ``pidp`` (:data:`N_PID`,) ``[kp, ki, kd, tf, b, c, aw, tt]`` (:func:`pid_kind_step`);
+        the other sets are ignored.
     A (S, n, n), B (S, n), C (S, n)
         Plants at the controller dt, deviation units.
     x0 : (S, n)
@@ -119,7 +123,7 @@ def batch(kind, A, B, C, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
         Explicit sensor noise; with shape (0, N) and ``noise_std`` > 0 the noise is drawn from
         numba's generator seeded with ``seed + s``.
     nc : int
-        Controller state size (N for LMI, m + 1 for RFL), without the integrator.
+        Controller state size (N for LMI, m + 1 for RFL, 4 for PID), without the integrator.
     Y, YM, U, E : (S, N')
         Outputs at every ``decim``-th sample: y, y_meas, u, e = y − r.
     stats : (S, N_STATS)
@@ -180,6 +184,10 @@ def batch(kind, A, B, C, x0, dout, din, ref, noise, noise_std, seed, dt, decim,
             if kind == KIND_RFL:
                 u, code = rfl_step(xs, ym, rk, T, c, g, h, substeps, rdeg, k, inv_b0, u0,
                                    u_min, u_max, y_min, y_max, work)
+            elif kind == KIND_PID:
+                u, code = pid_kind_step(xs, ym, rk, pidp[0], pidp[1], pidp[2], pidp[3], pidp[4],
+                                        pidp[5], u0, y0, dt, u_min, u_max, y_min, y_max,
+                                        int(pidp[6]), pidp[7])
             else:
                 u, code = lmi_step(xs, q, ym, rk, F, Gu, Gy, K, Kq, u0, y0, dt, u_min, u_max,
                                    y_min, y_max, aw, work)
