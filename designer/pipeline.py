@@ -43,7 +43,7 @@ from identification.io import identify_recordings, models_document
 from .config import NONE, DesignConfig
 
 __all__ = ["DesignResult", "run_design", "write_design", "progress_display", "THESIS_RFL", "choose_domain",
-           "run_sweep", "parse_sweep_params"]
+           "run_sweep", "parse_sweep_params", "comparison", "recommend", "SIMPLICITY"]
 
 #: The thesis's own RFL design (section 5.7.2): r = 3, poles −8, −10, −12, the recursive
 #: observer gains of eq. 5.7.2 in the thesis's order λ1 (sign term) … λ4 (outermost), and
@@ -77,7 +77,7 @@ class DesignResult:
 # progress
 # ---------------------------------------------------------------------------------------
 #: Stages of a full run (computing stages in run_design, writing stages in write_design).
-STAGES = 8
+STAGES = 9
 
 
 def progress_display(*, enabled: bool = True, stream=None) -> _Progress:
@@ -889,6 +889,250 @@ def _rfl_design(models, values):
     return section, choice, L_rule
 
 
+# ---------------------------------------------------------------------------------------
+# stage 5b: the robust PID(F) baseline
+# ---------------------------------------------------------------------------------------
+#: Åström & Hägglund's (2006, §7) robust sensitivity bound, the default of ``pid.ms``/``pid.mt``.
+PID_M_DEFAULT = 1.4
+_PID_LOOP = ("the sampled PID(F) loop as the runtime runs it (integral, filtered derivative; "
+             "saturation-free) at dt = {dt:g} s")
+
+
+@dataclass
+class _Pid:
+    """The PID stage's result: the tuner's design, the ``gains.json`` section, the linear
+    controller ``(Ac, Bc, Cc, Dc)`` from the measurement to the command (deviation units), its
+    certificate, margins rows and per-vertex closed-loop matrices."""
+
+    design: object
+    section: dict
+    controller: tuple | None = None
+    cert: object = None
+    rows: list = field(default_factory=list)
+    curves: list = field(default_factory=list)
+    z_poles: list = field(default_factory=list)
+
+
+def _pid_targets(cfg, values, derived, loop_limits) -> dict:
+    """``(ms, mt, noise_to_control)`` of the PID tuning, derived from the LMI's loop
+    requirements where the config leaves them open (each recorded with its rule)."""
+    dm = loop_limits.get("min_disk_margin")
+    cap = math.inf if not dm else 1.0 / dm
+    out = {}
+    for key in ("ms", "mt"):
+        v = values[f"pid.{key}"]
+        if v == NONE:
+            out[key] = None
+            continue
+        if v is None:
+            v = min(PID_M_DEFAULT, cap)
+            derived.set(f"pid.{key}", v,
+                        f"min({PID_M_DEFAULT:g}, 1 / requirements.min_disk_margin = {cap:.4g}): the "
+                        "robust bound of Åström & Hägglund (2006), and Ms + Mt <= 2 / min_disk_margin "
+                        "guarantees the symmetric disk margin 1/||S - 1/2|| >= min_disk_margin "
+                        "(S - 1/2 = (S - T)/2)")
+        elif not v > 1.0:
+            raise ConfigError(f"{cfg.label()}: key 'pid.{key}': expected a number > 1, got {v!r}")
+        out[key] = float(v)
+    if out["ms"] is None:
+        raise ConfigError(f"{cfg.label()}: key 'pid.ms': expected a number > 1 (the |S| bound cannot be "
+                          "switched off), got 'none'")
+    out["noise_to_control"] = loop_limits.get("noise_to_control_gain")
+    return out
+
+
+#: Plants added to the tuner's constraint set per round, and the most rounds.
+_PID_ADD, _PID_ROUNDS = 3, 6
+#: Relative excess over a bound that a plant may show on the dense check grid: the constrained
+#: plants meet the bounds on the design grid only, and their peaks between its points exceed
+#: them by this order.
+_PID_CHECK_TOL = 0.01
+_PID_CHECK_RULE = (
+    "the tuner constrains the vertices (on its design grid) and then, round by round, the {_PID_ADD} "
+    "other plants that exceed a bound most (|S|, |T| or |K S| above it by more than "
+    f"{100 * _PID_CHECK_TOL:g} % on a 4x denser grid, or an unstable loop) until every plant meets them "
+    f"(at most {_PID_ROUNDS} rounds): the same constraints on every plant at a fraction of the cost of "
+    "one program over all of them; the |K S| bound (second-order cones, the costly part) enters the "
+    "programs only once a plant exceeds it")
+
+
+def _pid_peaks(A, B, C, gains, dt, w):
+    """Peaks of ``|S|``, ``|T|``, ``|K S|`` on the grid ``w`` and the closed-loop spectral radius
+    of the PID loop with each plant of the stacks ``A (S, n, n)``, ``B (S, n)``, ``C (S, n)``
+    (strictly proper, deviation units): one batched evaluation for all plants (the tuner's
+    :func:`designer.control.pid.loop_margins` per plant, vectorized).
+
+    Returns
+    -------
+    ms, mt, ks, rho : ndarray, shape (S,)
+    """
+    S, n = A.shape[0], A.shape[1]
+    z = np.exp(1j * w * dt)
+    M = z[None, :, None, None] * np.eye(n) - A[:, None]
+    x = np.linalg.solve(M, np.broadcast_to(B[:, None, :, None], (S, w.size, n, 1)).astype(complex))
+    P = np.einsum("sn,swn->sw", C, x[..., 0])
+    num, den = gains.discrete(dt).num[0][0], gains.discrete(dt).den[0][0]
+    K = np.polyval(num, z) / np.polyval(den, z)
+    L = P * K[None]
+    Sf = 1.0 / (1.0 + L)
+    k2 = gains.discrete_2dof(dt)
+    Ac, Bc, Cc, Dc = (np.asarray(k2.A), np.asarray(k2.B)[:, 1], np.asarray(k2.C)[0], float(k2.D[0, 1]))
+    nc = Ac.shape[0]
+    Acl = np.zeros((S, n + nc, n + nc))
+    Acl[:, :n, :n] = A + Dc * np.einsum("si,sj->sij", B, C)
+    Acl[:, :n, n:] = np.einsum("si,j->sij", B, Cc)
+    Acl[:, n:, :n] = np.einsum("i,sj->sij", Bc, C)
+    Acl[:, n:, n:] = Ac
+    rho = np.max(np.abs(np.linalg.eigvals(Acl)), axis=1)
+    return (np.max(np.abs(Sf), axis=1), np.max(np.abs(L * Sf), axis=1),
+            np.max(np.abs(K[None] * Sf), axis=1), rho)
+
+
+def _tune_over(stacks, n_vertex, dt, targets, values, prog):
+    """``(design, active, worst)``: :func:`designer.control.pid.tune_pid` over the plants of
+    ``stacks`` (``A, B, C``) by constraint generation (:data:`_PID_CHECK_RULE`); ``worst`` are
+    the largest peaks over every plant (``ms``, ``mt``, ``ks``, ``spectral_radius``)."""
+    import control
+
+    from .control.pid import tune_pid
+
+    A, B, C = stacks
+    ms, mt, ks = targets["ms"], targets["mt"], targets["noise_to_control"]
+    active = list(range(n_vertex))
+    design, worst, with_ks = None, {}, False
+    for rnd in range(1, _PID_ROUNDS + 1):
+        systems = [control.ss(A[i], B[i].reshape(-1, 1), C[i].reshape(1, -1), 0.0, dt) for i in active]
+        design = tune_pid(systems, dt=dt, ms=ms, mt=mt, objective=values["pid.objective"],
+                          noise_to_control=ks if with_ks else None, structure=values["pid.structure"])
+        if design.gains is None:
+            break
+        w = np.geomspace(design.w[0], design.w[-1], 4 * design.w.size)
+        pms, pmt, pks, rho = _pid_peaks(A, B, C, design.gains, dt, w)
+        e = np.maximum.reduce([pms / ms, pmt / mt if mt else 0 * pms, pks / ks if ks else 0 * pms])
+        e[rho >= 1.0] = np.inf
+        excess = [(float(e[i]), i) for i in np.flatnonzero(e > 1.0 + _PID_CHECK_TOL)]
+        worst = {"ms": float(pms.max()), "mt": float(pmt.max()), "ks": float(pks.max()),
+                 "spectral_radius": float(rho.max()), "rounds": rnd, "noise_bound_in_program": with_ks}
+        prog.note(f"PID round {rnd}: {len(active)} constrained plants, {design.status}; worst |S| "
+                  f"{worst['ms']:.3g}, |T| {worst['mt']:.3g}, |KS| {worst['ks']:.3g} over {A.shape[0]} "
+                  f"plants; {len(excess)} beyond")
+        if ks and not with_ks and pks.max() > ks * (1.0 + _PID_CHECK_TOL):
+            with_ks = True  # the noise bound binds: tune again with it (second-order cones)
+            continue
+        new = [i for _, i in sorted(excess, reverse=True) if i not in active][:_PID_ADD]
+        if not new:  # none, or only constrained plants between their design-grid points
+            break
+        active += new
+    return design, active, worst
+
+
+def _pid_stage(cfg, values, derived, plant_set, dt, loop_limits, prog, *, labels, vertices, domain,
+               models, data) -> _Pid:
+    """Tune one PID(F) over every vertex and interior check plant of the validation (sampled at
+    ``controller.dt``, physical deviation units) by :func:`designer.control.pid.tune_pid`, from
+    SIMC, with ``|S| <= pid.ms``, ``|T| <= pid.mt`` and ``|K S| <= noise_to_control_gain`` (the
+    LMI's loop requirements: the peak of ``|K S|`` bounds the H2 norm the requirement limits);
+    then its certificate (:func:`_pid_certificate`) and margins rows per vertex."""
+    from .analysis.margins import loop_margins, loop_matrices
+    from .analysis.norms import h2_norm_discrete
+    from .simulation.closed_loop import discrete_plants
+
+    targets = _pid_targets(cfg, values, derived, loop_limits)
+    stacks = discrete_plants(plant_set.arrays, dt)
+    design, active, worst = _tune_over(stacks, len(labels), dt, targets, values, prog)
+    tuning = {"status": design.status, "reason": design.reason, "objective": design.objective,
+              "structure": values["pid.structure"], "targets": dict(design.targets),
+              "achieved": ({"ms": worst["ms"], "mt": worst["mt"], "ks": worst["ks"]}
+                           if design.gains else None),
+              "start": None if design.start is None else design.start.to_dict(),
+              "start_rule": "SIMC (Skogestad 2003) on the half-rule model of each plant, the smallest ki, "
+                            "slowed until it meets the constraints",
+              "plants": int(stacks[0].shape[0]), "constrained_plants": [plant_set.labels[i] for i in active],
+              "check": worst, "check_rule": _PID_CHECK_RULE,
+              "iterations": design.iterations, "solve_time_s": design.solve_time_s,
+              "noise_rule": "|K S| <= requirements.noise_to_control_gain at every frequency, which "
+                            "bounds the H2 norm (std(u) / std(noise)) the requirement limits"}
+    if design.gains is None or design.status in ("unstable", "solver_error"):
+        return _Pid(design, {"status": "solver_error" if design.status == "solver_error" else "infeasible",
+                             "tuning": tuning})
+    sec = design.section(anti_windup=values["pid.anti_windup"])
+    for k in ("status", "reason", "objective", "targets", "achieved"):
+        sec.pop(k, None)
+    sec["tuning"] = tuning
+    ss2 = design.gains.discrete_2dof(dt)
+    ctrl = (np.asarray(ss2.A), np.asarray(ss2.B)[:, 1:2], np.asarray(ss2.C), np.asarray(ss2.D)[:, 1:2])
+    out = _Pid(design, sec, ctrl)
+    triples = _sampled_triples(vertices, dt, domain)
+    out.cert = _pid_certificate(ctrl, triples, values, labels, dt, data)
+    sec["status"] = "certified" if out.cert.proved else "uncertified"
+    prog.note(f"PID deployed loop {'proved' if out.cert.proved else 'not proved'} ({out.cert.method})")
+    for lab, t in zip(labels, triples, strict=True):
+        # the delay margin from the sampled plant (whole samples exact, the fraction from the phase
+        # condition; the row's delay_margin_method says so): the PID's slow loop tolerates tens of
+        # samples, whose exact fractional scan would cost more than the whole design
+        m = loop_margins(t, ctrl, dt, label=lab)
+        row = m.robustness_row()
+        KS = loop_matrices(t, ctrl)["KS"]
+        row["noise_to_control_gain"] = float(h2_norm_discrete(*KS))
+        out.rows.append(row)
+        out.curves.append(m.frequency_row())
+        out.z_poles.append(m.z_poles_row())
+    return out
+
+
+def _pid_certificate(ctrl, triples, values, labels, dt, data):
+    """The deployed-loop certificate of the PID, as the LMI's (:func:`_loop_certificate`): (a) the
+    hull of the sampled vertices (:func:`designer.analysis.loop.certify_vertices`), (b) every
+    full-order model, (c) the uncertainty bound (:mod:`designer.analysis.data_certificate`, which
+    takes any linear controller).
+
+    The PID has a direct feedthrough ``Dc``: the closed-loop matrix ``[[A + B Dc C, B Cc],
+    [Bc C, Ac]]`` is affine in the vertex weights only when ``B`` or ``C`` is common to the
+    vertices (the LMI controller is strictly proper: always affine). Otherwise the hull's
+    vertex certificate does not apply, and set (a) is the vertices' closed-loop spectral radii
+    (stated as such, not proved on the hull)."""
+    from .analysis.data_certificate import data_certificate, full_model_stability, robust_stability
+    from .analysis.loop import certify_vertices
+    from .analysis.margins import loop_matrices
+
+    Ms = np.array([loop_matrices(t, ctrl)["Acl"] for t in triples])
+    Bs = np.array([np.asarray(t[1], float).reshape(-1) for t in triples])
+    Cs = np.array([np.asarray(t[2], float).reshape(-1) for t in triples])
+    affine = bool(np.allclose(Bs, Bs[0], rtol=1e-12, atol=0) or np.allclose(Cs, Cs[0], rtol=1e-12, atol=0))
+    loop = _PID_LOOP.format(dt=dt)
+    if affine:
+        hull = ("plant in the convex hull of the " + str(len(labels)) + " sampled vertex models ("
+                + ", ".join(labels) + ")")
+    else:
+        hull = ("the " + str(len(labels)) + " sampled vertex models (" + ", ".join(labels) + ") only: the "
+                "PID's feedthrough makes the loop bilinear in B and C, which both vary, so the vertex "
+                "certificate does not extend to the hull")
+    cert = (certify_vertices(Ms, loop=loop, plant_set=hull) if affine
+            else _vertex_only(Ms, labels, loop, hull))
+    if data is None:
+        return cert
+    full_sampled, control_sampled = data.sampled(dt)
+    full = full_model_stability(ctrl, full_sampled, dt)
+    robust = robust_stability(ctrl, control_sampled, list(data.bounds), dt)
+    return data_certificate(cert, full, robust,
+                            require_robust=values.get("certificate.uncertainty", "required") != "reported")
+
+
+def _vertex_only(Ms, labels, loop, plant_set):
+    """What the vertices alone show (each loop's spectral radius), as a LoopCertificate that
+    does not claim the hull (``proved`` False)."""
+    from .analysis.loop import LoopCertificate
+
+    radii = tuple(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in Ms)
+    st = (f"{loop}: closed-loop spectral radius per vertex "
+          + ", ".join(f"{lab} {r:.4f}" for lab, r in zip(labels, radii, strict=True))
+          + ("; every vertex loop is stable" if max(radii) < 1.0 else "; NOT stable")
+          + " (no proof for the plants between the vertices)")
+    return LoopCertificate(proved=False, method="vertex eigenvalues", statement=st, loop=loop,
+                           plant_set=plant_set, n_vertices=len(radii), order=int(Ms.shape[1]),
+                           vertex_spectral_radius=radii, check_max_spectral_radius=max(radii))
+
+
 def _thesis_rfl_section(models, values, nominal_idx: int):
     from .control.laws import chain_gains, rfl_section
 
@@ -1018,6 +1262,12 @@ def _controllers(gains: dict, rfl: dict, thesis: dict | None):
         out.append(("lmi", "lmi", gains,
                     "LMI state feedback (mixed H2/Hinf + pole region, integral action) with the robust "
                     "observer"))
+    p = gains.get("pid")
+    if p is not None and "kp" in p:
+        ms = p["tuning"]["targets"]["ms"]
+        out.append(("pid", "pid", gains,
+                    f"robust PID(F) (convex-concave tuning over every plant, |S| <= {ms:.3g}): kp = "
+                    f"{p['kp']:.4g}, ki = {p['ki']:.4g}, kd = {p['kd']:.4g}, tf = {p['tf']:.4g} s"))
     poles = ", ".join(f"{p:.4g}" for p in rfl["poles"])
     out.append(("rfl", "rfl", gains,
                 f"RFL, r = {rfl['relative_degree']}, b0 = {rfl['b0']:.4g}, poles {poles}, HOSM observer"))
@@ -1026,6 +1276,104 @@ def _controllers(gains: dict, rfl: dict, thesis: dict | None):
                     "thesis section 5.7.2: RFL r = 3, b0 = C A^2 B, poles -8, -10, -12, observer gains of "
                     "eq. 5.7.2"))
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# stage 7: comparison and recommendation
+# ---------------------------------------------------------------------------------------
+#: Controllers from the simplest to commission to the most demanding, the order of the
+#: recommendation: the PID has three states and three gains a commissioning engineer knows how
+#: to read and retune on site, and no plant model inside; the LMI controller carries an
+#: observer of the identified model (N + 1 states in the identification's basis) and is only
+#: as good as that model; the RFL adds a discontinuous HOSM observer and has no stability
+#: certificate at all (validated in simulation only); the thesis's RFL is a reference design.
+SIMPLICITY = ("pid", "lmi", "rfl", "rfl_thesis")
+
+
+def _worst(rows, key, *, sense="max"):
+    vals = [(r[key], r) for r in rows if r.get(key) is not None and math.isfinite(r[key])]
+    if not vals:
+        return None, None
+    v, r = (max if sense == "max" else min)(vals, key=lambda x: x[0])
+    return float(v), r
+
+
+def comparison(validation: dict, *, loop_rows: dict, deployable: dict | None = None) -> dict:
+    """``validation.json`` ``comparison``: one row per validated controller and the recommendation.
+
+    Each row: ``controller``, ``pass`` (its verdict), ``deployable`` (the runtime would load it:
+    the verdict holds and, for the LMI, the design is certified), and the worst value over every
+    plant and scenario of ``worst_settling_s``, ``peak_error`` (output units) and ``activity``
+    (control total variation, input units), each with the plant and scenario it comes from;
+    ``disk_margin`` (smallest over the vertices) and ``noise_to_control`` (largest std(u) /
+    std(noise)) from ``robustness.<controller>`` (None for a controller without loop rows, the RFL).
+
+    ``recommended`` is the first controller of :data:`SIMPLICITY` that is deployable (None when
+    none is), ``reason`` says why.
+
+    Parameters
+    ----------
+    validation : dict
+        The validation document (``verdict``, ``metrics``).
+    loop_rows : dict
+        ``{controller: [robustness rows]}``.
+    deployable : dict, optional
+        ``{controller: bool}`` beyond the verdict (default: every controller that passes).
+    """
+    verdicts = validation.get("verdict") or {}
+    metrics = validation.get("metrics") or []
+    names = sorted(verdicts, key=lambda n: (SIMPLICITY.index(n) if n in SIMPLICITY else len(SIMPLICITY), n))
+    rows = []
+    for name in names:
+        ms = [m for m in metrics if m["controller"] == name]
+        row = {"controller": name, "pass": bool(verdicts[name]["pass"]),
+               "deployable": bool(verdicts[name]["pass"]) and bool((deployable or {}).get(name, True))}
+        for out_key, key in (("worst_settling_s", "settling_time_s"), ("peak_error", "peak_error"),
+                             ("activity", "control_tv")):
+            v, r = _worst(ms, key)
+            row[out_key] = v
+            row[f"{out_key}_at"] = None if r is None else {"plant": r["plant"], "scenario": r["scenario"]}
+        lr = list(loop_rows.get(name) or [])
+        v, r = _worst(lr, "disk_margin", sense="min")
+        row["disk_margin"], row["disk_margin_at"] = v, None if r is None else r["plant"]
+        v, r = _worst(lr, "noise_to_control_gain")
+        row["noise_to_control"], row["noise_to_control_at"] = v, None if r is None else r["plant"]
+        rows.append(row)
+    rec, reason = recommend(rows)
+    return {"rows": rows, "recommended": rec, "reason": reason, "order": list(SIMPLICITY)}
+
+
+def recommend(rows: list[dict]) -> tuple[str | None, str]:
+    """``(controller, reason)``: the simplest deployable controller of ``rows`` (order
+    :data:`SIMPLICITY`), or ``(None, reason)`` when no controller passes."""
+    order = {n: i for i, n in enumerate(SIMPLICITY)}
+    ranked = sorted(rows, key=lambda r: order.get(r["controller"], len(order)))
+    ok = [r for r in ranked if r["deployable"]]
+    if not ok:
+        failed = ", ".join(f"{r['controller']} ({'fails its verdict' if not r['pass'] else 'not certified'})"
+                           for r in ranked)
+        return None, f"no controller can be deployed: {failed}"
+    best = ok[0]
+    simpler = [r for r in ranked if order.get(r["controller"], 99) < order.get(best["controller"], 99)]
+    why = {"pid": "three states and three gains, no plant model inside: the easiest to commission and retune",
+           "lmi": "a certified model-based design (observer of the identified model, integral action)",
+           "rfl": "the model-free RFL with the HOSM observer (validated in simulation only)",
+           "rfl_thesis": "the thesis's reference RFL design (validated in simulation only)"}
+    text = (f"'{best['controller']}' is the simplest controller that passes every requirement on every plant "
+            f"({why.get(best['controller'], 'passes its verdict')})")
+    if simpler:
+        text += "; simpler ones fail: " + ", ".join(
+            f"{r['controller']} ({'fails its verdict' if not r['pass'] else 'not certified'})"
+            for r in simpler)
+    return best["controller"], text
+
+
+def _design_failure(comp: dict, lmi_failure: str | None) -> str | None:
+    """The run's failure line: None when the recommended controller passes, else the LMI's
+    failure (or the comparison's reason)."""
+    if comp.get("recommended") is not None:
+        return None
+    return lmi_failure or comp.get("reason") or "no controller passes its verdict"
 
 
 # ---------------------------------------------------------------------------------------
@@ -1138,19 +1486,26 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
             nominal_idx = names.index(nominal) if nominal else 0
             thesis = (_thesis_rfl_section(models, values, nominal_idx) if values["rfl.compare_thesis"]
                       else None)
+        plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
+                                 seed=values["validation.seed"])
+        pid = None
+        if values["pid.enabled"]:
+            with prog.stage("robust PID(F) baseline over every vertex and interior plant"):
+                pid = _pid_stage(cfg, values, derived, plants, dt, loop_limits, prog, labels=labels,
+                                 vertices=vertices, domain=domain, models=models, data=data)
         sigma, srule, wbw, brule = _closed_loop_speed(Ms, curves, dt, values, derived)
         scenarios, limits, limit_rules = _scenarios_and_limits(cfg, values, derived, models, sigma, srule,
                                                                wbw, brule)
         budget.check_validation(values, scenarios,
                                 n_plants=len(labels) + values["validation.interior_points"],
-                                n_controllers=2 + (thesis is not None))
+                                n_controllers=2 + (thesis is not None) + (pid is not None))
         gains = _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert,
-                                rfl, deployed_bounds)
+                                rfl, deployed_bounds, pid=pid)
         with prog.stage("closed-loop validation"):
             compiling.wait()
-            plants = interior_plants(vertices, labels, count=values["validation.interior_points"],
-                                     seed=values["validation.seed"])
             loop_rows = {"lmi": rob_rows} if rob_rows else {}
+            if pid is not None and pid.rows:
+                loop_rows["pid"] = pid.rows
             validation = run_validation_suite(plants, _controllers(gains, rfl, thesis), scenarios,
                                               seed=values["validation.seed"], limits=limits["scenarios"],
                                               loop_rows=loop_rows, loop_limits=limits["loop"])
@@ -1161,10 +1516,20 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
                                                        "value": math.nan, "limit": math.nan,
                                                        "ratio": math.inf}],
                            "worst": None, "checked": 0}
+    if pid is not None and pid.controller is None:
+        verdicts["pid"] = {"pass": False, "failed": [{"requirement": "a deployable PID controller",
+                                                       "scenario": "design", "plant": "all",
+                                                       "value": math.nan, "limit": math.nan,
+                                                       "ratio": math.inf}],
+                           "worst": None, "checked": 0}
     validation["requirements"] = requirement_rows(limits, limit_rules)
     validation["robustness"] = {"lmi": rob_rows} if rob_rows else {}
     validation["frequency"] = {"lmi": curves} if curves else {}
     validation["z_poles"] = {"lmi": zpoles} if zpoles else {}
+    if pid is not None and pid.rows:
+        validation["robustness"]["pid"] = pid.rows
+        validation["frequency"]["pid"] = pid.curves
+        validation["z_poles"]["pid"] = pid.z_poles
     validation["assumptions"] = _assumption_checks(models, choice, rfl)
     validation["derived"] = derived.to_dict()
     validation["units"] = _units(values)
@@ -1173,8 +1538,16 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
     found += list(res.warnings) + list(obs.warnings if hasattr(obs, "warnings") else ()) + notes
     found += [f"RFL: {w}" for w in choice.warnings]
     found += [f"deployed-loop certificate: {w}" for c in (cert,) if c is not None for w in c.warnings]
+    if pid is not None and pid.cert is not None:
+        found += [f"PID deployed-loop certificate: {w}" for w in pid.cert.warnings]
     found += _saturation_warnings(validation["summary"])
-    failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
+    validation["comparison"] = comparison(validation, loop_rows=validation["robustness"],
+                                          deployable={"lmi": gains["lmi"]["status"] == "certified"})
+    lmi_failure = _failure_line(gains["lmi"], verdicts, res, obs, cert)
+    failure = _design_failure(validation["comparison"], lmi_failure)
+    if failure is None and lmi_failure is not None:
+        found.append(f"the LMI design does not hold ({lmi_failure}); the recommended controller is "
+                     f"'{validation['comparison']['recommended']}'")
     for name, v in verdicts.items():
         if not v["pass"] and name != "lmi" and v.get("failed"):
             f = v["failed"][0]
@@ -1186,6 +1559,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
     gains["verdict"] = {k: {"pass": v["pass"], "failed": v["failed"][:20], "failures": len(v["failed"]),
                             "worst": v["worst"]} for k, v in verdicts.items()}
     gains["warnings"] = warns
+    gains["recommended"] = validation["comparison"]["recommended"]
     from .control.deploy import seal_gains
 
     gains = seal_gains(gains)
@@ -1194,6 +1568,8 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
     synthesis_doc["domain_rule"] = domain_rule
     if cert is not None:
         synthesis_doc["deployed_loop"] = cert.to_dict()
+    if pid is not None and pid.cert is not None:
+        synthesis_doc["pid_deployed_loop"] = pid.cert.to_dict()
     models_doc = models_document(full_models, uncertainty=data.bounds)
     models_doc["units"] = _units(values)
     for entry, m, info in zip(models_doc["models"], models, reductions or [None] * len(models), strict=True):
@@ -1223,7 +1599,7 @@ def _units(values) -> dict:
 
 
 def _gains_document(cfg, values, models, domain, poly, res, obs, section, status, stages, cert, rfl,
-                    deployed_bounds=None):
+                    deployed_bounds=None, *, pid=None):
     proved = cert is not None and cert.proved  # the same rule as _lmi_status: one truth
     # bounds named for what they bound: the state feedback (normalized units) and the deployed loop
     bounds = {"synthesis": {"hinf": res.bounds.get("hinf"), "h2": res.bounds.get("h2")},
@@ -1241,7 +1617,7 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
     rfl = {**rfl, "status": "uncertified",
            "certificate_note": "no stability certificate exists for the HOSM loop; validated in simulation "
                                "only"}
-    return {
+    doc = {
         "dt": values["controller.dt"],
         "units": _units(values),
         "operating_point": {"u0": values["operating_point.u0"], "y0": values["operating_point.y0"]},
@@ -1259,6 +1635,13 @@ def _gains_document(cfg, values, models, domain, poly, res, obs, section, status
             "rfl": None},
         "provenance": _provenance(cfg, values, models),
     }
+    if pid is not None:
+        doc["pid"] = pid.section
+        c = pid.cert
+        doc["certificate"]["pid"] = None if c is None else {
+            "proved": bool(c.proved), "method": c.method, "statement": c.statement,
+            **({"sets": c.sets_dicts()} if hasattr(c, "sets_dicts") else {})}
+    return doc
 
 
 #: Median fraction of saturated samples above which a controller is reported as saturating.

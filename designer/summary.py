@@ -7,7 +7,7 @@ import math
 
 from .artifacts import named_bounds
 
-__all__ = ["design_summary_lines"]
+__all__ = ["design_summary_lines", "comparison_lines"]
 
 
 def _f(x, fmt=".3g") -> str:
@@ -81,15 +81,56 @@ def design_summary_lines(gains: dict, validation: dict) -> list[str]:
             out.append(f"verdict {name}: FAIL ({len(f)} failed checks; worst: {w.get('requirement')} "
                        f"{_f(w.get('value'))} vs limit {_f(w.get('limit'))} on '{w.get('plant')}' in "
                        f"{w.get('scenario')})")
-    rob = (validation.get("robustness") or {}).get("lmi") or []
+    pid = gains.get("pid")
+    if pid is not None:
+        if "kp" in pid:
+            out.append(f"PID: kp = {_f(pid['kp'], '.4g')}, ki = {_f(pid['ki'], '.4g')}, kd = "
+                       f"{_f(pid['kd'], '.4g')}, tf = {_f(pid['tf'], '.4g')} s, b = {_f(pid['b'], '.3g')}, "
+                       f"c = {_f(pid['c'], '.3g')}, anti-windup {pid.get('anti_windup')}: "
+                       f"{str(pid.get('status')).upper()}")
+        else:
+            out.append(f"PID: no controller ({pid.get('status')}: {(pid.get('tuning') or {}).get('reason')})")
+        pc = (gains.get("certificate") or {}).get("pid")
+        if pc:
+            out.append("  " + pc["statement"])
+    for name, label in (("lmi", "LMI"), ("pid", "PID")):
+        out += _robustness_lines((validation.get("robustness") or {}).get(name) or [], label)
+    out += comparison_lines(validation.get("comparison"), uy, uu)
+    return out + _metric_lines(validation, verdicts, uy)
+
+
+def comparison_lines(comp: dict | None, uy: str = "output units", uu: str = "input units") -> list[str]:
+    """The comparison table (one row per controller, worst over every plant and scenario) and
+    the recommendation with its reason; no lines without a ``comparison``."""
+    if not comp or not comp.get("rows"):
+        return []
+    out = [f"{'comparison':<11} {'verdict':>7} {'settle s':>9} {'peak err':>9} {'disk':>6} {'noise->u':>9} "
+           f"{'TV(u)':>9}  (worst plant; errors in {uy}, TV in {uu})"]
+    for r in comp["rows"]:
+        out.append(f"{r['controller']:<11} {'PASS' if r['pass'] else 'FAIL':>7} "
+                   f"{_f(r.get('worst_settling_s')):>9} {_f(r.get('peak_error')):>9} "
+                   f"{_f(r.get('disk_margin')):>6} "
+                   f"{_f(r.get('noise_to_control')):>9} {_f(r.get('activity'), '.4g'):>9}")
+    rec = comp.get("recommended")
+    out.append(f"recommended: {rec if rec else 'none'} ({comp.get('reason')})")
+    return out
+
+
+def _robustness_lines(rob: list, label: str) -> list[str]:
+    out = []
     if rob:
-        out.append(f"{'LMI loop, per vertex':<22} {'GM dB':>7} {'PM deg':>7} {'disk':>6} {'delay s':>9} "
+        out.append(f"{label + ' loop, per vertex':<22} {'GM dB':>7} {'PM deg':>7} {'disk':>6} {'delay s':>9} "
                    f"{'|S|':>6} {'|T|':>6} {'|KS|':>9}")
         for r in rob:
             out.append(f"{str(r['plant'])[:22]:<22} {_f(r.get('gain_margin_db')):>7} "
                        f"{_f(r.get('phase_margin_deg')):>7} {_f(r.get('disk_margin')):>6} "
                        f"{_f(r.get('delay_margin_s')):>9} {_f(r.get('peak_S')):>6} {_f(r.get('peak_T')):>6} "
                        f"{_f(r.get('peak_KS')):>9}")
+    return out
+
+
+def _metric_lines(validation: dict, verdicts: dict, uy: str) -> list[str]:
+    out = []
     metrics = validation.get("metrics") or []
     vertices = [p["label"] for p in validation.get("plants", []) if p.get("kind") == "vertex"]
     if metrics:

@@ -57,6 +57,7 @@ ARTIFACT_FILES = {
 SECTIONS = (
     ("summary", "Summary"),
     ("verdict", "Requirements and verdicts"),
+    ("comparison", "Controller comparison and recommendation"),
     ("robustness", "Robustness of the deployed loops"),
     ("validation", "Validation responses"),
     ("tradeoff", "Design trade-off"),
@@ -705,6 +706,66 @@ def _regions_for_z(art: Mapping) -> list[tuple[Mapping | None, str, str]]:
     if isinstance(obs, Mapping):
         out.append((obs, F.OBS_REGION, "observer region"))
     return out
+
+
+def _section_comparison(art: Mapping, figs: _Figures) -> Html:
+    """validation.json ``comparison``: one row per controller (worst over every plant and
+    scenario) and the recommended controller with its reason; the PID's gains when designed."""
+    comp = d(d(art.get("validation")).get("comparison"))
+    if not comp.get("rows"):
+        return _missing("validation.json holds no controller comparison (key comparison: runs "
+                        "before the PID baseline and the recommendation were added).")
+    un = D.units(art)
+    uy = f" [{un.output}]" if un.output else ""
+    uu = f" [{un.input}]" if un.input else ""
+
+    def at(r, key):
+        w = r.get(f"{key}_at")
+        if isinstance(w, Mapping):
+            return f"{text(w.get('plant'), 40)}, {text(w.get('scenario'), 40)}"
+        return text(w, 40) if w else "—"
+
+    rows = []
+    for r in comp["rows"]:
+        rows.append([text(r.get("controller"), 30), _verdict_badge(r.get("pass")),
+                     _ok(r.get("deployable")),
+                     num(r.get("worst_settling_s")), _small(at(r, "worst_settling_s")),
+                     num(r.get("peak_error")), _small(at(r, "peak_error")),
+                     num(r.get("disk_margin"), allow_inf=True), num(r.get("noise_to_control")),
+                     num(r.get("activity")), _small(at(r, "activity"))])
+    parts = [_table(["controller", "verdict", "deployable", "worst settling [s]", "where",
+                     f"peak error{uy}", "where", "worst disk α", "noise-to-control",
+                     f"activity TV(u){uu}", "where"], rows, cls="compact",
+                    caption="worst value over every plant (vertices and interior) and scenario; disk margin "
+                            "and noise-to-control gain (std(u)/std(noise)) from the loop analysis of each "
+                            "vertex (— for the RFL: no linear loop)")]
+    rec = comp.get("recommended")
+    parts.append(Html("<p>" + _badge(f"recommended: {rec}" if rec else "no controller can be recommended",
+                                     "ok" if rec else "bad")
+                      + f" {_e(text(comp.get('reason'), 600))}. Order of simplicity: "
+                      + _e(", ".join(text(x, 20) for x in comp.get("order") or [])) + ".</p>"))
+    pid = d(d(art.get("gains")).get("pid"))
+    if pid:
+        tun = d(pid.get("tuning"))
+        if "kp" in pid:
+            prow = [[k, num(pid.get(k))] for k in ("kp", "ki", "kd", "tf", "b", "c")]
+            prow += [["anti_windup", text(pid.get("anti_windup"), 40)],
+                     ["status", text(pid.get("status"), 40)]]
+        else:
+            prow = [["status", text(pid.get("status"), 40)]]
+        prow += [["tuning", text(f"{tun.get('status')}: {tun.get('reason')}", 300)],
+                 ["targets", text(", ".join(f"{k} {_fnum(v)}"
+                                            for k, v in d(tun.get("targets")).items()), 200)],
+                 ["achieved (every plant)", text(", ".join(f"{k} {_fnum(v)}"
+                                                           for k, v in d(tun.get("achieved")).items()), 200)],
+                 ["constrained plants", text(", ".join(map(str, tun.get("constrained_plants") or [])), 300)]]
+        parts.append(_table(["PID(F) baseline", "value"], prow, cls="compact",
+                            caption="gains.json pid: u = u0 + kp (b r − y) + ki ∫(r − y) "
+                                    "+ kd d/dt (c r − y)/(tf s + 1)"))
+        cert = d(d(d(art.get("gains")).get("certificate")).get("pid"))
+        if cert.get("statement"):
+            parts.append(Html(f"<p>{_small(text(cert['statement'], 3000))}</p>"))
+    return Html("".join(parts))
 
 
 def _section_robustness(art: Mapping, figs: _Figures) -> Html:
@@ -1543,6 +1604,7 @@ def _build(artifacts: Mapping[str, Mapping | None], *, title: str, source: str |
     builders = {
         "summary": _section_summary,
         "verdict": _section_verdict,
+        "comparison": _section_comparison,
         "robustness": _section_robustness,
         "validation": _section_validation,
         "tradeoff": _section_tradeoff,

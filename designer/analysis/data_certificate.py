@@ -164,25 +164,40 @@ def _radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 0.0
 
 
-def full_model_stability(section: dict, plants, dt: float) -> SetResult:
+def _loop(plant, section, dt):
+    """``(Acl, B_din, C_du)``: the closed loop of ``plant`` and the deployed controller, with the
+    load-disturbance input and the command output. ``section`` is ``lmi.controller`` or any
+    linear controller ``(Ac, Bc, Cc, Dc)`` from the measurement to the command
+    (:func:`designer.analysis.margins.loop_matrices`, e.g. the PID's)."""
+    if isinstance(section, dict):
+        from designer.control.deploy import closed_loop_system
+
+        Acl, Bcl, Ccl, _ = closed_loop_system(plant, section, dt)
+        return Acl, Bcl[:, :1], Ccl[1:2]
+    from designer.analysis.margins import loop_matrices
+
+    Acl, Bd, Cu, _ = loop_matrices(plant, section)["S"]  # u from a load disturbance d
+    return Acl, Bd, Cu
+
+
+def full_model_stability(section, plants, dt: float) -> SetResult:
     """Set (b): the deployed controller with every full-order model at the controller rate.
 
     Parameters
     ----------
-    section : dict
-        ``lmi.controller`` (physical deviation units).
+    section : dict or (Ac, Bc, Cc, Dc)
+        ``lmi.controller`` (physical deviation units), or a linear controller from the
+        measurement to the command (deviation units).
     plants : sequence of (str, SampledModel or (A, B, C))
         Each full-order identified model sampled at ``dt`` (``IdentifiedModel.sampled(dt)``).
     dt : float
         Controller sample time, s.
     """
-    from designer.control.deploy import closed_loop_matrix
-
     if not plants:
         raise DimensionError("full-model stability: expected at least one (name, plant) pair, got none")
     rows = []
     for name, plant in plants:
-        rho = _radius(closed_loop_matrix(plant, section, dt))
+        rho = _radius(_loop(plant, section, dt)[0])
         rows.append({"model": name, "value": rho, "proved": bool(rho < 1.0 - RADIUS_MARGIN)})
     worst = max(rows, key=lambda r: r["value"])
     ok = all(r["proved"] for r in rows)
@@ -305,13 +320,13 @@ def _cell_side(m, d1, g, rn, delta):
     return np.where(ok, m + delta * d1 + delta**2 * g * rn / np.where(ok, den, 1.0), np.inf)
 
 
-def robust_stability(section: dict, plants, bounds, dt: float) -> SetResult:
+def robust_stability(section, plants, bounds, dt: float) -> SetResult:
     """Set (c): small-gain test of the deployed loop against each control model's uncertainty.
 
     Parameters
     ----------
-    section : dict
-        ``lmi.controller`` (physical deviation units).
+    section : dict or (Ac, Bc, Cc, Dc)
+        As :func:`full_model_stability`.
     plants : sequence of (str, SampledModel or (A, B, C))
         Each control model ``G_c`` sampled at ``dt``.
     bounds : sequence of UncertaintyBound
@@ -319,20 +334,18 @@ def robust_stability(section: dict, plants, bounds, dt: float) -> SetResult:
     dt : float
         Controller sample time, s.
     """
-    from designer.control.deploy import closed_loop_system
-
     if len(plants) != len(bounds) or not plants:
         raise DimensionError(f"robust stability: expected one uncertainty bound per control model, got "
                              f"{len(bounds)} bound(s) for {len(plants)} model(s)")
     rows = []
     for (name, plant), b in zip(plants, bounds, strict=True):
-        Acl, Bcl, Ccl, Dcl = closed_loop_system(plant, section, dt)
+        Acl, Bd, Cu = _loop(plant, section, dt)
         rho = _radius(Acl)
         if not rho < 1.0 - RADIUS_MARGIN:
             rows.append({"model": name, "value": math.inf, "proved": False, "nominal_spectral_radius": rho,
                          "at_rad_s": None, "grid_points": 0})
             continue
-        pk = weighted_peak(Acl, Bcl[:, :1], Ccl[1:2], Dcl[1:2, :1], b.at, dt, breaks=b.frequency_rad_s,
+        pk = weighted_peak(Acl, Bd, Cu, np.zeros((1, 1)), b.at, dt, breaks=b.frequency_rad_s,
                            w_min=min(float(b.frequency_rad_s[0]), 1e-4 * math.pi / dt))
         rows.append({"model": name, "value": pk.sampled if pk.refuted else pk.upper,
                      "proved": bool(pk.verified), "refuted": bool(pk.refuted), "sampled_peak": pk.sampled,
