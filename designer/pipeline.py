@@ -948,7 +948,7 @@ _PID_ADD, _PID_ROUNDS = 3, 6
 #: them by this order.
 _PID_CHECK_TOL = 0.01
 _PID_CHECK_RULE = (
-    "the tuner constrains the vertices (on its design grid) and then, round by round, the {_PID_ADD} "
+    f"the tuner constrains the vertices (on its design grid) and then, round by round, the {_PID_ADD} "
     "other plants that exceed a bound most (|S|, |T| or |K S| above it by more than "
     f"{100 * _PID_CHECK_TOL:g} % on a 4x denser grid, or an unstable loop) until every plant meets them "
     f"(at most {_PID_ROUNDS} rounds): the same constraints on every plant at a fraction of the cost of "
