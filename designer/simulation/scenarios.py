@@ -180,7 +180,7 @@ def run_validation_suite(plants: PlantSet, controllers, scenarios, *, seed: int 
     ----------
     plants : PlantSet
     controllers : sequence of (name, kind, gains_doc, description)
-        ``kind`` is ``"lmi"`` or ``"rfl"``; ``gains_doc`` a gains.json document (v2).
+        ``kind`` is ``"lmi"``, ``"rfl"`` or ``"pid"``; ``gains_doc`` a gains.json document (v2).
     scenarios : sequence of Scenario
     seed : int
         Sensor-noise seed (the same noise for every controller: a fair comparison).

@@ -80,11 +80,11 @@ def test_validation_covers_every_plant_and_names_failures(design_dir):
     v = json.loads((out / "validation.json").read_text())
     kinds = [p["kind"] for p in v["plants"]]
     assert kinds.count("vertex") == 3 and kinds.count("interior") >= 100
-    assert {c["name"] for c in v["controllers"]} == {"lmi", "rfl", "rfl_thesis"}
+    assert {c["name"] for c in v["controllers"]} == {"lmi", "pid", "rfl", "rfl_thesis"}
     assert {s["name"] for s in v["scenarios"]} == {"step_disturbance", "sine_disturbance"}
     sine = next(s for s in v["scenarios"] if s["kind"] == "sine")
     assert sine["amplitude"] == 5.0 and sine["frequency_hz"] == 0.055  # thesis section 5.7.3
-    assert len(v["metrics"]) == 3 * 2 * len(v["plants"])
+    assert len(v["metrics"]) == 4 * 2 * len(v["plants"])
     assert v["verdict"]["lmi"]["pass"]
     # issue 9: the thesis's r = 3 design fails with named requirements
     th = v["verdict"]["rfl_thesis"]
@@ -114,6 +114,68 @@ def test_the_thesis_lmi_design_is_reported_as_it_is(tmp_path, capsys):
     assert not (g["lmi"]["status"] == "certified" and g["verdict"]["lmi"]["pass"])
     with pytest.raises(ConfigError):
         Controller.from_json(tmp_path / "t" / "gains.json", kind="lmi")
+
+
+def test_pid_baseline_comparison_and_exit_rule(design_dir):
+    """gains.json pid and validation.json comparison of the bundled example: every comparison
+    figure is the worst of the validation's own rows (recomputed here from metrics and
+    robustness), the recommendation follows the rule, and the exit code is 0 because the
+    recommended controller passes."""
+    from designer.pipeline import SIMPLICITY
+    from designer.summary import comparison_lines
+
+    out, code = design_dir
+    g = json.loads((out / "gains.json").read_text())
+    v = json.loads((out / "validation.json").read_text())
+    pid = g["pid"]
+    assert {"kp", "ki", "kd", "tf", "b", "c", "anti_windup", "status", "tuning"} <= set(pid)
+    t = pid["tuning"]
+    for key in ("ms", "mt"):  # on every plant, within the check tolerance (1 %) of the design grid
+        assert t["achieved"][key] <= t["targets"][key] * 1.01
+    assert t["plants"] == len(v["plants"])
+    assert [r["plant"] for r in v["robustness"]["pid"]] == ["no_payload", "symmetric", "asymmetric"]
+    assert g["certificate"]["pid"]["statement"]
+    comp = v["comparison"]
+    rows = {r["controller"]: r for r in comp["rows"]}
+    assert set(rows) == set(v["verdict"])
+    for name, r in rows.items():
+        ms = [m for m in v["metrics"] if m["controller"] == name]
+        for key, mkey in (("worst_settling_s", "settling_time_s"), ("peak_error", "peak_error"),
+                          ("activity", "control_tv")):
+            vals = [m[mkey] for m in ms if m[mkey] is not None and np.isfinite(m[mkey])]
+            assert r[key] == (max(vals) if vals else None), (name, key)
+        assert r["pass"] == v["verdict"][name]["pass"]
+        lr = v["robustness"].get(name, [])
+        assert r["disk_margin"] == (min(x["disk_margin"] for x in lr) if lr else None)
+        assert r["noise_to_control"] == (max(x["noise_to_control_gain"] for x in lr) if lr else None)
+    deployable = [n for n in SIMPLICITY if n in rows and rows[n]["deployable"]]
+    assert comp["recommended"] == deployable[0] == g["recommended"]
+    assert rows[comp["recommended"]]["pass"] and code == 0
+    assert rows["lmi"]["deployable"] == (g["lmi"]["status"] == "certified" and rows["lmi"]["pass"])
+    lines = comparison_lines(comp)
+    assert len(lines) == len(rows) + 2 and lines[-1].startswith(f"recommended: {comp['recommended']}")
+    html = (out / "report.html").read_text()
+    assert "Controller comparison and recommendation" in html and "PID(F) baseline" in html
+
+
+def test_pid_replay_of_the_deployed_file(design_dir):
+    """Controller.from_json(kind="pid") reproduces the compiled simulator's commands (the
+    verdict decides whether the flag is needed)."""
+    out, _ = design_dir
+    g = json.loads((out / "gains.json").read_text())
+    m = json.loads((out / "models.json").read_text())["models"][2]["control_model"]["continuous"]
+    A, B, C, D = (np.array(m[k]) for k in "ABCD")
+    t = np.arange(0, 5.0, g["dt"])
+    resp = simulate_lti_batch((A[None], B[None], C[None], D[None]), g, kind="pid", t_final=5.0,
+                              output_disturbance=np.where(t > 0.5, 2.0, 0.0), noise_std=0.01, seed=3)
+    if g["verdict"]["pid"]["pass"]:
+        ctrl = Controller.from_json(out / "gains.json", kind="pid")
+    else:
+        with pytest.warns(DesignerWarning, match="verdict"):
+            ctrl = Controller.from_json(out / "gains.json", kind="pid", allow_unverified=True)
+    u = np.array([ctrl.step(y) for y in resp.y_meas[0]])
+    assert np.ptp(u) > 0.1
+    assert_allclose(u, resp.u[0], rtol=0, atol=REPLAY_TOL)
 
 
 def test_report_self_contained(design_dir):

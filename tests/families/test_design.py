@@ -113,3 +113,38 @@ def test_replay_against_the_true_plant_rejects_steps_without_offset(family_with_
             # plant is not any of the identified models, so "small" is 5 % rather than 2 %)
             assert abs(np.mean(tail)) <= 0.05 * peak + 1e-9, (name, pname, kind, np.mean(tail), peak)
             assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
+
+
+def test_pid_replay_against_the_true_plant_rejects_steps_without_offset(family_with_truth):
+    """The robust PID(F) baseline of gains.json (kind "pid"), replayed like the LMI against the
+    true plant of every payload: it exists (the tuner found gains meeting |S| <= pid.ms on every
+    identified plant), rejects the load and output steps without offset (integral action, the
+    true plant is none of the models: 5 % of the peak) and keeps the command inside the limits.
+    It is loaded whether or not it passed its verdict (a PID slower than the LMI's requirements is
+    still a working baseline): ``allow_unverified`` only when the verdict failed."""
+    import warnings
+
+    from designer.runtime import UnverifiedGainsWarning
+
+    name, res = family_with_truth
+    pid = res.gains_doc.get("pid") or {}
+    assert "kp" in pid, (name, pid.get("status"), (pid.get("tuning") or {}).get("reason"))
+    passed = res.gains_doc["verdict"]["pid"]["pass"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnverifiedGainsWarning)
+        ctrl = Controller.from_dict(res.gains_doc, kind="pid", allow_unverified=not passed)
+    truth = load_family(name)
+    scen = {s["name"]: s for s in res.validation_doc["scenarios"]}
+    dt = ctrl.dt
+    onset = scen["load_step"]["onset_s"]
+    # the PID is slower than the LMI the scenarios were sized for: four times the duration
+    n_quiet, n = int(round(onset / dt)), int(round(4 * scen["load_step"]["duration_s"] / dt))
+    for pname, payload in truth.items():
+        for kind, amp in (("load", scen["load_step"]["amplitude"]),
+                          ("out", scen["output_step"]["amplitude"])):
+            y, u = _replay(ctrl, payload, n_quiet=n_quiet, n=n, **{kind: amp})
+            e = y - ctrl.y0
+            peak = np.max(np.abs(e[n_quiet:]))
+            tail = e[-max(5, n // 10):]
+            assert abs(np.mean(tail)) <= 0.05 * peak + 1e-9, (name, pname, kind, np.mean(tail), peak)
+            assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
