@@ -19,8 +19,12 @@ Stages and what each one proves or measures:
    the sampled plant is proved stable on the whole polytope (common or parameter-dependent
    Lyapunov function); classical margins and peak sensitivities per vertex;
 5. **RFL** with the HOSM observer (thesis chapter 4 and 5.7.2);
-6. **validation** of every controller on every vertex and interior plant against requirements
-   derived from the design (or given in the config); the verdict names every failure.
+6. **robust PID(F) baseline** tuned over every vertex and interior plant (:func:`_pid_stage`),
+   with its deployed-loop certificate and margins;
+7. **validation** of every controller on every vertex and interior plant against requirements
+   derived from the design (or given in the config); the verdict names every failure;
+8. **comparison** of the controllers and the recommendation: the simplest one that passes
+   (:func:`comparison`, :data:`SIMPLICITY`); the run succeeds when it exists.
 """
 
 from __future__ import annotations
@@ -902,7 +906,7 @@ _PID_LOOP = ("the sampled PID(F) loop as the runtime runs it (integral, filtered
 class _Pid:
     """The PID stage's result: the tuner's design, the ``gains.json`` section, the linear
     controller ``(Ac, Bc, Cc, Dc)`` from the measurement to the command (deviation units), its
-    certificate, margins rows and per-vertex closed-loop matrices."""
+    certificate, and per vertex its margins rows, frequency curves and closed-loop poles."""
 
     design: object
     section: dict
@@ -1027,7 +1031,7 @@ def _tune_over(stacks, n_vertex, dt, targets, values, prog):
 
 
 def _pid_stage(cfg, values, derived, plant_set, dt, loop_limits, prog, *, labels, vertices, domain,
-               models, data) -> _Pid:
+               data) -> _Pid:
     """Tune one PID(F) over every vertex and interior check plant of the validation (sampled at
     ``controller.dt``, physical deviation units) by :func:`designer.control.pid.tune_pid`, from
     SIMC, with ``|S| <= pid.ms``, ``|T| <= pid.mt`` and ``|K S| <= noise_to_control_gain`` (the
@@ -1492,7 +1496,7 @@ def _run_design(cfg, progress, models, compiling) -> DesignResult:
         if values["pid.enabled"]:
             with prog.stage("robust PID(F) baseline over every vertex and interior plant"):
                 pid = _pid_stage(cfg, values, derived, plants, dt, loop_limits, prog, labels=labels,
-                                 vertices=vertices, domain=domain, models=models, data=data)
+                                 vertices=vertices, domain=domain, data=data)
         sigma, srule, wbw, brule = _closed_loop_speed(Ms, curves, dt, values, derived)
         scenarios, limits, limit_rules = _scenarios_and_limits(cfg, values, derived, models, sigma, srule,
                                                                wbw, brule)

@@ -100,3 +100,28 @@ def test_batched_pid_peaks_match_python_control():
             ref = np.max(np.abs(np.asarray(sys_(z)).reshape(-1)))
             assert val == pytest.approx(ref, rel=PEAK_RTOL)
         assert rho[i] == pytest.approx(np.max(np.abs(control.poles(T))), rel=1e-6)
+
+
+class _Cfg:
+    def label(self):
+        return "config 'x.toml'"
+
+
+@pytest.mark.parametrize(("dm", "expected"), [(0.25, 1.4), (0.9, 1 / 0.9), (None, 1.4)])
+def test_pid_targets_derived_from_the_disk_margin_requirement(dm, expected):
+    """Ms = Mt = min(1.4, 1/alpha): with Ms + Mt <= 2/alpha, ||S - 1/2|| <= (Ms + Mt)/2 <= 1/alpha,
+    i.e. the symmetric disk margin is at least alpha (checked here on the bound itself)."""
+    from designer.defaults import Derived
+    from designer.pipeline import _pid_targets
+    from identification.errors import ConfigError
+
+    derived = Derived()
+    values = {"pid.ms": None, "pid.mt": None}
+    t = _pid_targets(_Cfg(), values, derived, {"min_disk_margin": dm, "noise_to_control_gain": 50.0})
+    assert t["ms"] == pytest.approx(expected) and t["mt"] == pytest.approx(expected)
+    assert t["noise_to_control"] == 50.0
+    assert set(derived.rules) == {"pid.ms", "pid.mt"} and "disk margin" in derived.rules["pid.ms"]
+    if dm:
+        assert 2.0 / (t["ms"] + t["mt"]) >= dm - 1e-12
+    with pytest.raises(ConfigError, match="pid.ms"):
+        _pid_targets(_Cfg(), {"pid.ms": 1.0, "pid.mt": None}, Derived(), {"min_disk_margin": dm})
