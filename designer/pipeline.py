@@ -1295,7 +1295,10 @@ SIMPLICITY = ("pid", "lmi", "rfl", "rfl_thesis")
 
 
 def _worst(rows, key, *, sense="max"):
-    vals = [(r[key], r) for r in rows if r.get(key) is not None and math.isfinite(r[key])]
+    """The largest (``sense="max"``) or smallest value of ``key`` over ``rows`` and its row;
+    NaN (not measured) is skipped, ``inf`` (e.g. never settled) is the worst value there is."""
+    vals = [(float(r[key]), r) for r in rows if isinstance(r.get(key), (int, float))
+            and not isinstance(r.get(key), bool) and not math.isnan(r[key])]
     if not vals:
         return None, None
     v, r = (max if sense == "max" else min)(vals, key=lambda x: x[0])

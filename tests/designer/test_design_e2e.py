@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from designer.artifacts import read_artifact
+from designer.artifacts import from_jsonable_float, read_artifact
 from designer.cli import main
 from designer.runtime import Controller
 from designer.simulation.closed_loop import simulate_lti_batch
@@ -138,16 +138,19 @@ def test_pid_baseline_comparison_and_exit_rule(design_dir):
     comp = v["comparison"]
     rows = {r["controller"]: r for r in comp["rows"]}
     assert set(rows) == set(v["verdict"])
+    def f(x):  # the artifacts' float encoding ("inf", "nan" strings)
+        return None if x is None else from_jsonable_float(x)
+
     for name, r in rows.items():
         ms = [m for m in v["metrics"] if m["controller"] == name]
         for key, mkey in (("worst_settling_s", "settling_time_s"), ("peak_error", "peak_error"),
                           ("activity", "control_tv")):
-            vals = [m[mkey] for m in ms if m[mkey] is not None and np.isfinite(m[mkey])]
-            assert r[key] == (max(vals) if vals else None), (name, key)
+            vals = [f(m[mkey]) for m in ms if m[mkey] is not None and not np.isnan(f(m[mkey]))]
+            assert f(r[key]) == (max(vals) if vals else None), (name, key)
         assert r["pass"] == v["verdict"][name]["pass"]
         lr = v["robustness"].get(name, [])
-        assert r["disk_margin"] == (min(x["disk_margin"] for x in lr) if lr else None)
-        assert r["noise_to_control"] == (max(x["noise_to_control_gain"] for x in lr) if lr else None)
+        assert f(r["disk_margin"]) == (min(f(x["disk_margin"]) for x in lr) if lr else None)
+        assert f(r["noise_to_control"]) == (max(f(x["noise_to_control_gain"]) for x in lr) if lr else None)
     deployable = [n for n in SIMPLICITY if n in rows and rows[n]["deployable"]]
     assert comp["recommended"] == deployable[0] == g["recommended"]
     assert rows[comp["recommended"]]["pass"] and code == 0
