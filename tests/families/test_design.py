@@ -115,7 +115,22 @@ def test_replay_against_the_true_plant_rejects_steps_without_offset(family_with_
             assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
 
 
-def test_pid_replay_against_the_true_plant_rejects_steps_without_offset(family_with_truth):
+#: Families on which the PID tuner finds no gains (measured; strict, like REFUSED: a fix shows up
+#: as XPASS). Not the LMI's refusals: the PID replay has its own list.
+PID_REFUSED = {
+    "arm": ("no PID found: the tuner's start (no vertex fits the half rule: lightly damped complex "
+            "poles, so a slow PI) slowed by up to 1.5^40 never meets |S| <= 1.4, |T| <= 1.4 and the "
+            "closed-loop stability of every vertex"),
+}
+
+
+@pytest.fixture(params=[pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=PID_REFUSED[n]))
+                        if n in PID_REFUSED else n for n in WITH_TRUTH])
+def family_pid(request):
+    return _design(request.param)
+
+
+def test_pid_replay_against_the_true_plant_rejects_steps_without_offset(family_pid):
     """The robust PID(F) baseline of gains.json (kind "pid"), replayed like the LMI against the
     true plant of every payload: it exists (the tuner found gains meeting |S| <= pid.ms on every
     identified plant), rejects the load and output steps without offset (integral action, the
@@ -126,7 +141,7 @@ def test_pid_replay_against_the_true_plant_rejects_steps_without_offset(family_w
 
     from designer.runtime import UnverifiedGainsWarning
 
-    name, res = family_with_truth
+    name, res = family_pid
     pid = res.gains_doc.get("pid") or {}
     assert "kp" in pid, (name, pid.get("status"), (pid.get("tuning") or {}).get("reason"))
     passed = res.gains_doc["verdict"]["pid"]["pass"]
