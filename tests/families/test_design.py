@@ -121,6 +121,8 @@ PID_REFUSED = {
     "arm": ("no PID found: the tuner's start (no vertex fits the half rule: lightly damped complex "
             "poles, so a slow PI) slowed by up to 1.5^40 never meets |S| <= 1.4, |T| <= 1.4 and the "
             "closed-loop stability of every vertex"),
+    "unstable": ("no PID found: the plant is open-loop unstable, and the tuner's start (a slow PI, "
+                 "slowed further until it meets the constraints) leaves it unstable at every gain scale"),
 }
 
 
