@@ -702,20 +702,7 @@ def choose_estimator(
                   "enforce a stable F and a simulation fit of such a model means little; least "
                   "squares (one-step prediction) is kept")
         return EstimatorChoice("ls", proposal, reason, AUTO, feedback=tuple(fb), holdout="not used")
-    # held-out data
-    use_val = all(v[0] is not None for v in vals)
-    fits, tests = [], []
-    for (u, y, dt), (uv, yv), r in zip(datasets, vals, refs, strict=True):
-        if use_val:
-            fits.append((u, y, r, dt))
-            tests.append((uv, yv))
-        else:
-            (uf, yf, rf), (ut, yt, _) = _split(np.asarray(u), np.asarray(y),
-                                                None if r is None else np.asarray(r), HOLDOUT_FRACTION)
-            fits.append((uf, yf, rf, dt))
-            tests.append((ut, yt))
-    holdout = ("the validation recordings" if use_val else
-               f"the last {HOLDOUT_FRACTION:.0%} of each recording (the candidates fitted on the rest)")
+    fits, tests, holdout = _holdout(datasets, vals, refs)
     if names and names[0] == "ls":
         # least squares first: when its residuals pass both tests on the held-out data of every
         # recording, the ARX noise model holds, least squares is then the efficient estimator,
