@@ -67,8 +67,8 @@ domain = "{domain}"
 
 @pytest.mark.slow
 @pytest.mark.parametrize("domain", ["continuous", "auto"])
-def test_observer_infeasible_in_every_domain_exits_1_with_marked_artifacts(tmp_path, capsys, monkeypatch,
-                                                                          domain):
+def test_observer_infeasible_in_every_domain_is_marked_and_exits_by_the_recommendation(
+        tmp_path, capsys, monkeypatch, domain):
     calls = []
 
     def infeasible(poly, **kw):
@@ -83,9 +83,13 @@ def test_observer_infeasible_in_every_domain_exits_1_with_marked_artifacts(tmp_p
     out = tmp_path / "out"
     code = main(["design", str(cfg), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
-    assert code == EXIT_DESIGN_FAILED, err
+    # the exit rule (issue 17): 0 when the recommended controller (the simplest that passes: the
+    # PID baseline or the RFL may, on these recordings) passes, 1 when none does; the LMI's
+    # failure is named on one line either way
+    recommended = json.loads((out / "validation.json").read_text())["comparison"]["recommended"]
+    assert code == (0 if recommended else EXIT_DESIGN_FAILED), err
     assert len(calls) == (2 if domain == "auto" else 1)  # both domains tried under auto
-    fail = [ln for ln in err.splitlines() if "design failed" in ln]
+    fail = [ln for ln in err.splitlines() if "design failed" in ln or "LMI design does not hold" in ln]
     assert len(fail) == 1 and "observer" in fail[0] and "infeasible" in fail[0], err
     for name in ("models.json", "gains.json", "validation.json", "synthesis.json", "report.html"):
         assert (out / name).is_file(), name
