@@ -85,6 +85,28 @@ def _replay(ctrl: Controller, payload, *, load: float = 0.0, out: float = 0.0, n
     return np.array(ys), np.array(us)
 
 
+def _assert_rejects_steps_on_the_truth(ctrl: Controller, name: str, res, *, duration_factor: float):
+    """Replay ``ctrl`` against the true plant of every payload of family ``name``: a load step and
+    an output step of the validation's amplitudes, run for ``duration_factor`` times the load
+    step's duration, are rejected without offset and the command stays inside the limits."""
+    truth = load_family(name)
+    scen = {s["name"]: s for s in res.validation_doc["scenarios"]}
+    dt = ctrl.dt
+    n_quiet = int(round(scen["load_step"]["onset_s"] / dt))
+    n = int(round(duration_factor * scen["load_step"]["duration_s"] / dt))
+    for pname, payload in truth.items():
+        for kind, amp in (("load", scen["load_step"]["amplitude"]),
+                          ("out", scen["output_step"]["amplitude"])):
+            y, u = _replay(ctrl, payload, n_quiet=n_quiet, n=n, **{kind: amp})
+            e = y - ctrl.y0
+            peak = np.max(np.abs(e[n_quiet:]))
+            tail = e[-max(5, n // 10):]
+            # offset-free: the final error is a small fraction of the peak excursion (the true
+            # plant is not any of the identified models, so "small" is 5 % rather than 2 %)
+            assert abs(np.mean(tail)) <= 0.05 * peak + 1e-9, (name, pname, kind, np.mean(tail), peak)
+            assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
+
+
 def test_design_is_certified_and_passes_its_requirements(family):
     name, res = family
     lmi = res.gains_doc["lmi"]
@@ -98,23 +120,7 @@ def test_design_is_certified_and_passes_its_requirements(family):
 def test_replay_against_the_true_plant_rejects_steps_without_offset(family_with_truth):
     name, res = family_with_truth
     ctrl = Controller.from_dict(res.gains_doc, kind="lmi")  # refuses anything not certified + passing
-    truth = load_family(name)
-    scen = {s["name"]: s for s in res.validation_doc["scenarios"]}
-    dt = ctrl.dt
-    onset = scen["load_step"]["onset_s"]
-    dur = scen["load_step"]["duration_s"]
-    n_quiet, n = int(round(onset / dt)), int(round(dur / dt))
-    for pname, payload in truth.items():
-        for kind, amp in (("load", scen["load_step"]["amplitude"]),
-                          ("out", scen["output_step"]["amplitude"])):
-            y, u = _replay(ctrl, payload, n_quiet=n_quiet, n=n, **{kind: amp})
-            e = y - ctrl.y0
-            peak = np.max(np.abs(e[n_quiet:]))
-            tail = e[-max(5, n // 10):]
-            # offset-free: the final error is a small fraction of the peak excursion (the true
-            # plant is not any of the identified models, so "small" is 5 % rather than 2 %)
-            assert abs(np.mean(tail)) <= 0.05 * peak + 1e-9, (name, pname, kind, np.mean(tail), peak)
-            assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
+    _assert_rejects_steps_on_the_truth(ctrl, name, res, duration_factor=1.0)
 
 
 #: Families on which the PID tuner finds no gains (measured; strict, like REFUSED: a fix shows up
@@ -152,18 +158,5 @@ def test_pid_replay_against_the_true_plant_rejects_steps_without_offset(family_p
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnverifiedGainsWarning)
         ctrl = Controller.from_dict(res.gains_doc, kind="pid", allow_unverified=not passed)
-    truth = load_family(name)
-    scen = {s["name"]: s for s in res.validation_doc["scenarios"]}
-    dt = ctrl.dt
-    onset = scen["load_step"]["onset_s"]
     # the PID is slower than the LMI the scenarios were sized for: four times the duration
-    n_quiet, n = int(round(onset / dt)), int(round(4 * scen["load_step"]["duration_s"] / dt))
-    for pname, payload in truth.items():
-        for kind, amp in (("load", scen["load_step"]["amplitude"]),
-                          ("out", scen["output_step"]["amplitude"])):
-            y, u = _replay(ctrl, payload, n_quiet=n_quiet, n=n, **{kind: amp})
-            e = y - ctrl.y0
-            peak = np.max(np.abs(e[n_quiet:]))
-            tail = e[-max(5, n // 10):]
-            assert abs(np.mean(tail)) <= 0.05 * peak + 1e-9, (name, pname, kind, np.mean(tail), peak)
-            assert np.all(np.isfinite(u)) and np.all(u >= ctrl.u_min) and np.all(u <= ctrl.u_max)
+    _assert_rejects_steps_on_the_truth(ctrl, name, res, duration_factor=4.0)
